@@ -21,7 +21,9 @@ from typing import Any, Callable
 
 import numpy as np
 
-__all__ = ["Context", "Outcome", "Experiment", "experiment", "registry", "get"]
+from .checks import Check
+
+__all__ = ["Context", "Outcome", "Check", "Experiment", "experiment", "registry", "get"]
 
 
 @dataclass
@@ -80,11 +82,15 @@ class Outcome:
         Saved as ``<name>.png``.
     notes : str
         A short paragraph shown in the report (settings, caveats).
+    checks : list of Check
+        The targets of the headline metrics (`retrocost.experiments.checks`);
+        the runner evaluates them and writes ``checks.json``.
     """
 
     metrics: dict
     figures: dict = field(default_factory=dict)
     notes: str = ""
+    checks: list = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -139,7 +145,7 @@ def registry() -> dict[str, Experiment]:
     global _LOADED
     if not _LOADED:
         for mod in pkgutil.iter_modules(__path__):
-            if not mod.name.startswith("_") and mod.name != "runner":
+            if not mod.name.startswith("_") and mod.name not in ("runner", "checks"):
                 importlib.import_module(f"{__name__}.{mod.name}")
         _LOADED = True
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import Context, Outcome, get
+from .checks import evaluate_checks
 
 __all__ = ["ExperimentError", "RunRecord", "run_experiment", "check_metrics"]
 
@@ -35,10 +36,12 @@ class RunRecord:
     seed: int
     error: str | None = None
     extra: dict = field(default_factory=dict)
+    checks: list = field(default_factory=list)
 
     def to_json(self) -> dict:
         return {k: getattr(self, k) for k in ("name", "title", "chapter", "source", "figures",
-                                               "notes", "seconds", "quick", "seed", "error")}
+                                               "notes", "seconds", "quick", "seed", "error",
+                                               "checks")}
 
 
 def check_metrics(name: str, metrics) -> dict:
@@ -60,7 +63,7 @@ def check_metrics(name: str, metrics) -> dict:
 
 def run_experiment(name: str, out, *, quick: bool = False, seed: int = 0,
                    options: dict | None = None, progress=None) -> RunRecord:
-    """Run experiment `name` and write ``out/name/metrics.json`` and PNG figures.
+    """Run experiment `name`; write ``out/name/metrics.json``, ``checks.json`` and PNG figures.
 
     Returns the `RunRecord` (also written as ``out/name/run.json``). Raises
     `KeyError` for an unknown name and `ExperimentError` for bad metrics;
@@ -77,6 +80,7 @@ def run_experiment(name: str, out, *, quick: bool = False, seed: int = 0,
     if not isinstance(outcome, Outcome):
         raise ExperimentError(f"{name}: run() must return an Outcome")
     metrics = check_metrics(name, outcome.metrics)
+    checks = evaluate_checks(name, outcome.checks, metrics)
     for old in folder.glob("*.png"):
         old.unlink()
     figures = []
@@ -88,9 +92,12 @@ def run_experiment(name: str, out, *, quick: bool = False, seed: int = 0,
     with open(folder / "metrics.json", "w") as fh:
         json.dump(metrics, fh, indent=2, sort_keys=True, allow_nan=False)
         fh.write("\n")
+    with open(folder / "checks.json", "w") as fh:
+        json.dump(checks, fh, indent=2, allow_nan=False)
+        fh.write("\n")
     record = RunRecord(name=name, title=exp.title, chapter=exp.chapter, source=exp.source,
                        metrics=metrics, figures=figures, notes=outcome.notes,
-                       seconds=round(seconds, 3), quick=quick, seed=seed)
+                       seconds=round(seconds, 3), quick=quick, seed=seed, checks=checks)
     with open(folder / "run.json", "w") as fh:
         json.dump(record.to_json(), fh, indent=2)
         fh.write("\n")

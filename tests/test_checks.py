@@ -1,0 +1,52 @@
+"""Checks of experiments: evaluation against metrics and the checks.json the runner writes."""
+
+import json
+
+import pytest
+
+from retrocost.experiments import Check, Context, Outcome, experiment
+from retrocost.experiments.checks import CheckError, evaluate_checks
+from retrocost.experiments.runner import run_experiment
+
+
+@pytest.mark.parametrize("op, target, tol, value, expected", [
+    ("<=", 1.0, None, 1.0, True), ("<=", 1.0, None, 1.0001, False),
+    ("<", 1.0, None, 1.0, False), (">=", 2.0, None, 2.0, True), (">", 2.0, None, 2.0, False),
+    ("within", 3.0, 0.1, 3.09, True), ("within", 3.0, 0.1, 2.85, False),
+])
+def test_passes(op, target, tol, value, expected):
+    c = Check("m", op, target, tolerance=tol)
+    assert evaluate_checks("x", [c], {"m": value})[0]["passed"] is expected
+
+
+@pytest.mark.parametrize("kwargs", [
+    dict(metric="m", op="==", target=1.0), dict(metric="m", op="<", target=float("nan")),
+    dict(metric="m", op="within", target=1.0), dict(metric="m", op="<", target=1.0, tolerance=0.1),
+    dict(metric="", op="<", target=1.0), dict(metric="m", op="<", target=True),
+])
+def test_malformed(kwargs):
+    with pytest.raises(CheckError):
+        Check(**kwargs)
+
+
+def test_unknown_metric():
+    with pytest.raises(CheckError, match="not a metric"):
+        evaluate_checks("x", [Check("nope", "<", 1.0)], {"m": 0.5})
+
+
+def test_runner_writes_checks(tmp_path):
+    @experiment("_test-checks", chapter="XII", title="test of the checks file")
+    def _exp(ctx: Context) -> Outcome:
+        return Outcome({"err": 0.25, "n": 3},
+                       checks=[Check("err", "<=", 0.3, unit="", source="test"),
+                               Check("n", "within", 4, tolerance=0.5)])
+
+    try:
+        run_experiment("_test-checks", tmp_path)
+        data = json.loads((tmp_path / "_test-checks" / "checks.json").read_text())
+    finally:
+        from retrocost.experiments import _REGISTRY
+        _REGISTRY.pop("_test-checks", None)
+    assert [d["passed"] for d in data] == [True, False]
+    assert data[1]["tolerance"] == 0.5 and "tolerance" not in data[0]
+    assert set(data[0]) == {"metric", "op", "target", "unit", "source", "measured", "passed"}
