@@ -1,32 +1,67 @@
 """retrocost: retrospective-cost methods for estimation, identification and control.
 
 The engine (`retrocost.core`) is one adaptive subsystem tuned by a retrospective
-cost; every method is a thin layer on it (DESIGN.md). Public names live here.
+cost; every method is a thin layer on it. Public names live here.
+
+Imports are lazy (PEP 562): ``import retrocost`` loads none of the numeric
+stack (numba, python-control, SciPy, matplotlib); a public name, or a
+subpackage such as ``retrocost.core``, is imported the first time it is used
+(``rc.RCAC``, ``from retrocost import simulate``). `__all__` and `dir()` list
+every public name as before.
 """
 
-from . import core, systems
-from .core import AdaptiveSubsystem, TargetFilter, markov_parameters
-from .methods.control import (RCAC, AdaptivePID, FixedPID, RCACAugmentation, TwoStepRCAC,
-                              tune_pid_ise)
-from .methods.corrected_model import CorrectedModel, CorrectedModelResult
-from .batch import BatchCorrectedModelResult, BatchSimulationResult, run_batch, simulate_batch
-from .methods.estimation.baselines import DirectInversion, GillijnsDeMoorFilter
-from .methods.estimation.fir_inverse import FIRPartialInverse, fir_partial_inverse
-from .methods.estimation.input_reconstruction import (InputReconstructionResult,
-                                                      InputReconstructor,
-                                                      recon_rel_error_tail)
-from .methods.identification.sei_refinement import SEIFilmRefinement, SEIRefinementResult
-from .results import SimulationResult
-from .simulate import simulate
-from .methods.estimation import AdaptiveStateEstimator, StateEstimateResult
-from .montecarlo import monte_carlo, run_seed
-from .methods.identification import ModelRefinement, ModelRefinementResult, output_error_fit
-from .methods.identification import (HammersteinResult, LinearBlockRCO, StaticMap,
-                                     SymmetrySearch, WienerResult, bai_hammerstein,
-                                     identify_hammerstein, identify_wiener, pem_wiener,
-                                     symmetry_search)
+from __future__ import annotations
+
+import sys
+import types
+
+from ._lazy import submodule_getattr
 
 __version__ = "0.1.0"
+
+#: public name -> module (relative to this package) that defines it.
+_LAZY = {
+    # engine and helpers
+    "AdaptiveSubsystem": ".core", "TargetFilter": ".core", "markov_parameters": ".core",
+    "SimulationResult": ".results", "simulate": ".simulate",
+    "CorrectedModel": ".methods.corrected_model",
+    "CorrectedModelResult": ".methods.corrected_model",
+    # ch. IX control, ch. X augmentation, ch. XI adaptive PID
+    "RCAC": ".methods.control", "TwoStepRCAC": ".methods.control",
+    "AdaptivePID": ".methods.control", "FixedPID": ".methods.control",
+    "RCACAugmentation": ".methods.control", "tune_pid_ise": ".methods.control",
+    # ch. II input reconstruction
+    "fir_partial_inverse": ".methods.estimation.fir_inverse",
+    "FIRPartialInverse": ".methods.estimation.fir_inverse",
+    "InputReconstructor": ".methods.estimation.input_reconstruction",
+    "InputReconstructionResult": ".methods.estimation.input_reconstruction",
+    "recon_rel_error_tail": ".methods.estimation.input_reconstruction",
+    "DirectInversion": ".methods.estimation.baselines",
+    "GillijnsDeMoorFilter": ".methods.estimation.baselines",
+    # ch. VI battery
+    "SEIFilmRefinement": ".methods.identification.sei_refinement",
+    "SEIRefinementResult": ".methods.identification.sei_refinement",
+    # ch. VIII state estimation
+    "AdaptiveStateEstimator": ".methods.estimation",
+    "StateEstimateResult": ".methods.estimation",
+    # ch. X Monte Carlo
+    "monte_carlo": ".montecarlo", "run_seed": ".montecarlo",
+    # ch. IV-V model refinement
+    "ModelRefinement": ".methods.identification",
+    "ModelRefinementResult": ".methods.identification",
+    "output_error_fit": ".methods.identification",
+    # performance: batched runs (docs/performance.md)
+    "simulate_batch": ".batch", "run_batch": ".batch",
+    "BatchSimulationResult": ".batch", "BatchCorrectedModelResult": ".batch",
+    # ch. III, VII block-structured identification
+    "identify_hammerstein": ".methods.identification",
+    "identify_wiener": ".methods.identification",
+    "HammersteinResult": ".methods.identification", "WienerResult": ".methods.identification",
+    "LinearBlockRCO": ".methods.identification", "StaticMap": ".methods.identification",
+    "SymmetrySearch": ".methods.identification",
+    "symmetry_search": ".methods.identification",
+    "bai_hammerstein": ".methods.identification", "pem_wiener": ".methods.identification",
+}
 
 __all__ = [
     # engine and helpers
@@ -55,3 +90,29 @@ __all__ = [
     "LinearBlockRCO", "StaticMap", "SymmetrySearch", "symmetry_search", "bai_hammerstein",
     "pem_wiener",
 ]
+
+
+__getattr__ = submodule_getattr(__name__, _LAZY)
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """This package's module type: keeps `simulate` the function.
+
+    Importing the submodule ``retrocost.simulate`` (which any module using the
+    engine does) sets the package attribute ``simulate`` to that module; the
+    public name is the function of the same name, so the function is stored
+    instead. The module stays reachable as ``sys.modules["retrocost.simulate"]``,
+    as with an eager ``from .simulate import simulate``.
+    """
+
+    def __setattr__(self, name, value):
+        if name == "simulate" and isinstance(value, types.ModuleType):
+            value = value.simulate
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

@@ -3,21 +3,27 @@
 Figures are `matplotlib.figure.Figure` objects created without pyplot, so a
 long reproduce run keeps no global figure state; they display in notebooks and
 save with ``fig.savefig``. Functions take ``ax=`` where that makes sense and
-never call ``plt.show()``.
+never call ``plt.show()``. matplotlib is imported by the first figure made,
+not when this module is imported.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.figure import Figure
 
 __all__ = ["new_figure", "plot_signals", "plot_table", "plot_bode", "rms_tail"]
+
+
+def _figure(**kwargs):
+    """A new `matplotlib.figure.Figure` (imports matplotlib on first use)."""
+    from matplotlib.figure import Figure
+    return Figure(**kwargs)
 
 
 def new_figure(nrows: int = 1, ncols: int = 1, *, width: float = 7.0,
                height_per_row: float = 2.2, sharex: bool = True, **kwargs):
     """A Figure and its axes array of shape (nrows, ncols) (squeezed)."""
-    fig = Figure(figsize=(width, max(2.5, height_per_row * nrows)), layout="constrained")
+    fig = _figure(figsize=(width, max(2.5, height_per_row * nrows)), layout="constrained")
     axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False, **kwargs)
     return fig, (axes[:, 0] if ncols == 1 else axes) if nrows * ncols > 1 else axes[0, 0]
 
@@ -42,7 +48,7 @@ def plot_signals(ax, t, data, *, label: str, ylabel: str | None = None, style: s
 
 def plot_table(rows: list[list], header: list[str], *, title: str | None = None):
     """A figure showing a table (for metric comparisons in the report)."""
-    fig = Figure(figsize=(min(12, 1.6 + 1.7 * len(header)), 0.9 + 0.32 * (len(rows) + 1)),
+    fig = _figure(figsize=(min(12, 1.6 + 1.7 * len(header)), 0.9 + 0.32 * (len(rows) + 1)),
                  layout="constrained")
     ax = fig.subplots()
     ax.axis("off")

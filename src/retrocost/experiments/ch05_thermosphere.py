@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from ..core.adaptive_subsystem import AdaptiveSubsystem
 from ..core.regressors import DenseRegressor
@@ -301,6 +300,7 @@ def no_cooling_figure(run: TwinRun, title: str):
     L_true = np.array([col_t.no_cooling(run.T_truth[k])[j] * 1e9 for k in ks])
     L_ref = np.array([cooling(run.T_refined[k], run.estimate[k, i_no])[j] for k in ks])
     L_ini = np.array([cooling(run.T_initial[k], run.start[i_no])[j] for k in ks])
+    from matplotlib.figure import Figure
     fig = Figure(figsize=(8.0, 6.0), layout="constrained")
     grid = fig.add_gridspec(2, 4)
     ax = fig.add_subplot(grid[0, :])

@@ -1,5 +1,6 @@
 """Identification: model refinement, subsystem and block-structured identification."""
 
+from ..._lazy import submodule_getattr
 from .model_refinement import LinearOutputMap, ModelRefinement, ModelRefinementResult
 from .output_error import OutputErrorResult, output_error_fit
 from .subsystem import (SubsystemRegressor, SubsystemStructure, close_subsystem_loop,
@@ -18,3 +19,5 @@ __all__ = ["ModelRefinement", "ModelRefinementResult", "LinearOutputMap", "outpu
            "identify_wiener", "WienerResult", "LinearBlockRCO", "LinearBlockResult",
            "StaticMap", "symmetry_index", "symmetry_search", "SymmetrySearch",
            "SymmetryResult", "bai_hammerstein", "pem_wiener", "BlockModel"]
+
+__getattr__ = submodule_getattr(__name__)    # submodules on first use (retrocost._lazy)
