@@ -1,10 +1,19 @@
 """The benchmark cases, shared by `retrocost bench` and the asv suite (benchmarks/).
 
-Each case is a fixed plant and controller (no random systems): SISO with
-nc = 4 (ltheta = 9) and a 2x2 MIMO loop, both with their plain per-step NumPy
-reference (`bench/reference.py`), and the corrected-model (input
-reconstruction) estimator on a SISO and a 2x2 model. Before anything is timed,
-`check_*` confirm that the paths being timed give the same numbers.
+Each case is a fixed plant and controller (no random systems), with its plain
+per-step NumPy baseline (`bench/reference.py`) and its minimal compiled loop
+(`bench/limit.py`):
+
+- SISO: `systems.mp_siso()` (relative degree 2) with
+  ``RCAC(nc, H1..H2, integrator=True)``, nc = 2, 4, 8, 16, 32
+  (ltheta = 2 nc + 1 = 5 ... 65; one RLS row per step);
+- MIMO: `mimo_chain(n)`, n = 1, 2, 4 (n = 2 is `systems.mimo_2x2()`), with
+  ``RCAC(4, H1, integrator=True, Ru=0.01, lam=0.999)``
+  (ltheta = n (8 n + n) = 9, 36, 144; 2 n RLS rows per step).
+
+The corrected-model (input reconstruction) estimator cases use a SISO and a
+2x2 model. Before anything is timed, `check_*` confirm that the paths being
+timed give the same numbers.
 """
 
 from __future__ import annotations
@@ -19,10 +28,12 @@ from ..core.lti import markov_parameters
 from ..methods.control import RCAC
 from ..methods.corrected_model import CorrectedModel
 from ..simulate import simulate
+from . import limit
 from .reference import ReferenceRCAC
 
 __all__ = ["ControlCase", "EstimatorCase", "CONTROL_CASES", "ESTIMATOR_CASES", "square_wave",
-           "check_control_case", "check_estimator_case"]
+           "mimo_chain", "check_control_case", "check_estimator_case", "limit_stream",
+           "limit_whole_run"]
 
 SQUARE_PERIOD = 1000     # samples; keeps the loop excited (see square_wave)
 
@@ -38,9 +49,21 @@ def square_wave(nsteps: int, amplitude) -> np.ndarray:
     return sign[:, None] * amp[None, :]
 
 
+def mimo_chain(n: int):
+    """n x n plant A = 0.25 I + (ones on the superdiagonal), B = I, C = diag(1, 3, 1, 3, ...).
+
+    Stable (all poles at 0.25), relative degree 1, H1 = C invertible; n = 2 is
+    `systems.mimo_2x2()`. A bench plant of any size with coupled channels.
+    """
+    import control as ct
+    A = 0.25 * np.eye(n) + np.eye(n, k=1)
+    C = np.diag([1.0 if i % 2 == 0 else 3.0 for i in range(n)])
+    return ct.ss(A, np.eye(n), C, np.zeros((n, n)), dt=True)
+
+
 @dataclass
 class ControlCase:
-    """A closed loop: plant G, RCAC(nc, Nf, **kw) and the NumPy reference of it."""
+    """A closed loop: plant G, RCAC(nc, Nf, **kw), its NumPy reference and its limit."""
 
     name: str
     make_plant: object
@@ -48,18 +71,40 @@ class ControlCase:
     n_markov: int
     amplitude: tuple
     kw: dict = field(default_factory=dict)
+    family: str = "SISO"
 
     def plant(self):
         return self.make_plant()
+
+    def matrices(self):
+        """(A, B, C) of the plant as C-contiguous float arrays."""
+        G = self.plant()
+        return tuple(np.ascontiguousarray(np.asarray(M, dtype=float)) for M in (G.A, G.B, G.C))
+
+    def Nf(self) -> np.ndarray:
+        return markov_parameters(self.plant(), self.n_markov)
+
+    def limit_state(self) -> np.ndarray:
+        """The packed initial state of the minimal compiled loop (`bench.limit.pack`)."""
+        return limit.pack(self.nc, self.Nf(), **self.kw)
+
+    @property
+    def ltheta(self) -> int:
+        lz, lu = self.Nf().shape[1:]
+        return lu * (self.nc * (lu + lz) + (lz if self.kw.get("integrator") else 0))
+
+    @property
+    def rows(self) -> int:
+        """RLS rows per step: lz, plus lu when Ru > 0."""
+        lz, lu = self.Nf().shape[1:]
+        return lz + (lu if self.kw.get("Ru", 0.0) > 0 else 0)
 
     def controller(self) -> RCAC:
         G = self.plant()
         return RCAC(self.nc, markov_parameters(G, self.n_markov), **self.kw)
 
     def reference(self) -> ReferenceRCAC:
-        G = self.plant()
-        Nf = markov_parameters(G, self.n_markov)
-        return ReferenceRCAC(self.nc, Nf[:, 0, 0] if Nf.shape[1:] == (1, 1) else Nf, **self.kw)
+        return ReferenceRCAC(self.nc, self.Nf(), **self.kw)
 
     def command(self, nsteps: int) -> np.ndarray:
         return square_wave(nsteps, self.amplitude)
@@ -82,8 +127,7 @@ class EstimatorCase:
         return CorrectedModel(G, RCAC(self.nc, markov_parameters(G, 1), **self.kw))
 
     def reference(self) -> ReferenceRCAC:
-        Nf = markov_parameters(self.model(), 1)
-        return ReferenceRCAC(self.nc, Nf[:, 0, 0] if Nf.shape[1:] == (1, 1) else Nf, **self.kw)
+        return ReferenceRCAC(self.nc, markov_parameters(self.model(), 1), **self.kw)
 
     def record(self, nsteps: int, nruns: int | None = None, seed: int = 0) -> np.ndarray:
         """Measurements of the model driven by a two-tone input (plus noise for nruns)."""
@@ -103,10 +147,13 @@ class EstimatorCase:
         return y[None] + noise
 
 
+_MIMO = dict(integrator=True, Ru=0.01, lam=0.999)
 CONTROL_CASES = {
-    "siso_nc4": ControlCase("siso_nc4", systems.mp_siso, 4, 2, (1.0,), dict(integrator=True)),
-    "mimo2x2_nc2": ControlCase("mimo2x2_nc2", systems.mimo_2x2, 2, 1, (1.0, -0.5),
-                               dict(integrator=True, Ru=0.01, lam=0.999)),
+    **{f"siso_nc{nc}": ControlCase(f"siso_nc{nc}", systems.mp_siso, nc, 2, (1.0,),
+                                   dict(integrator=True)) for nc in (2, 4, 8, 16, 32)},
+    **{f"mimo{n}x{n}_nc4": ControlCase(f"mimo{n}x{n}_nc4", (lambda n=n: mimo_chain(n)), 4, 1,
+                                       tuple((1.0, -0.5) * n)[:n], dict(_MIMO), "MIMO")
+       for n in (1, 2, 4)},
 }
 
 ESTIMATOR_CASES = {
@@ -121,34 +168,63 @@ def _rel(a, b) -> float:
     return float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(b)))))
 
 
-def check_control_case(case: ControlCase, nsteps: int = 300, nruns: int = 3) -> dict:
-    """Reference vs RCAC.step vs simulate (kernel) vs simulate_batch; raises if they differ.
+def plant_loop(case: ControlCase, step, r: np.ndarray) -> np.ndarray:
+    """The Python plant loop of the streaming paths; returns u (nsteps, lu).
 
-    The NumPy reference solves the same cost with the block (Woodbury) update,
-    so it agrees to rounding amplified by the conditioning (1e-8 relative);
-    the kernel paths do the engine's arithmetic and must agree to 1e-12.
+    x(0) = 0; per sample z = C x - r(k), u = step(z), x <- A x + B u.
     """
-    G = case.plant()
-    A, B, C = (np.asarray(M, dtype=float) for M in (G.A, G.B, G.C))
+    A, B, C = case.matrices()
+    x = np.zeros(A.shape[0])
+    U = np.empty((r.shape[0], B.shape[1]))
+    for k in range(r.shape[0]):
+        U[k] = u = step(C @ x - r[k])
+        x = A @ x + B @ u
+    return U
+
+
+def limit_stream(case: ControlCase, r: np.ndarray, step=limit.limit_step) -> np.ndarray:
+    """u of the streaming limit ``step(state, z)`` in `plant_loop`."""
+    state = case.limit_state()
+    return plant_loop(case, lambda z: step(state, z), r)
+
+
+def limit_whole_run(case: ControlCase, r: np.ndarray, run=limit.limit_run) -> np.ndarray:
+    """u of the whole-run limit (plant inside the loop), shape (nsteps, lu)."""
+    A, B, C = case.matrices()
+    U = np.empty((r.shape[0], B.shape[1]))
+    run(case.limit_state(), A, B, C, np.ascontiguousarray(r), np.empty_like(r), U)
+    return U
+
+
+def check_control_case(case: ControlCase, nsteps: int = 300, nruns: int = 3) -> dict:
+    """Every timed path against the streaming `RCAC.step`; raises if one differs.
+
+    Relative errors (max |difference| / max(1, max |u|)) of u: the NumPy
+    reference (same cost, block update for several rows: rounding amplified
+    by the conditioning, allowed 1e-8) and, when numba is present, the
+    compiled limit, streaming and whole run (the engine's arithmetic; allowed
+    1e-10); `simulate` and `simulate_batch` (the engine's own kernels, 1e-12).
+    """
     r = case.command(nsteps)
-    ref, ctl = case.reference(), case.controller()
-    x1 = np.zeros(A.shape[0])
-    x2 = x1.copy()
-    u_stream = np.empty((nsteps, B.shape[1]))
-    for k in range(nsteps):
-        u1 = ref.step(C @ x1 - r[k])
-        u_stream[k] = u2 = ctl.step(C @ x2 - r[k])
-        x1, x2 = A @ x1 + B @ u1, A @ x2 + B @ u2
-    err_ref = _rel(ctl.theta, ref.theta)
-    res = simulate(G, case.controller(), r)
-    err_sim = _rel(res.u, u_stream)
+    u_stream = plant_loop(case, case.controller().step, r)
+    out = {"check_rel_error": _rel(plant_loop(case, case.reference().step, r), u_stream)}
+    G = case.plant()
+    out["check_simulate_rel_error"] = _rel(simulate(G, case.controller(), r).u, u_stream)
     batch = simulate_batch(G, case.controller(), r, nruns=nruns, record=("u",))
-    err_batch = max(_rel(batch.u[b], u_stream) for b in range(nruns))
-    if err_ref > 1e-8 or err_sim > 1e-12 or err_batch > 1e-12 or not batch.fast:
-        raise RuntimeError(f"bench {case.name}: paths disagree (reference {err_ref:.2e}, "
-                           f"simulate {err_sim:.2e}, batch {err_batch:.2e}, fast={batch.fast})")
-    return {"check_rel_error": err_ref, "check_simulate_rel_error": err_sim,
-            "check_batch_rel_error": err_batch}
+    out["check_batch_rel_error"] = max(_rel(batch.u[b], u_stream) for b in range(nruns))
+    kernels = limit.compiled()
+    if kernels is not None:
+        out["check_limit_step_rel_error"] = _rel(limit_stream(case, r, kernels[0]), u_stream)
+        out["check_limit_rel_error"] = _rel(limit_whole_run(case, r, kernels[1]), u_stream)
+    bounds = {"check_rel_error": 1e-8, "check_simulate_rel_error": 1e-12,
+              "check_batch_rel_error": 1e-12, "check_limit_step_rel_error": 1e-10,
+              "check_limit_rel_error": 1e-10}
+    bad = {k: v for k, v in out.items() if not v <= bounds[k]}
+    if bad or not batch.fast:
+        raise RuntimeError(f"bench {case.name}: paths disagree with RCAC.step "
+                           + ", ".join(f"{k[6:-10]} {v:.2e}" for k, v in out.items())
+                           + f" (batch fast={batch.fast})")
+    return out
 
 
 def reference_corrected_model(case: EstimatorCase, y: np.ndarray) -> np.ndarray:

@@ -1,0 +1,250 @@
+"""The "limit" of `retrocost bench`: a minimal compiled loop of the engine's update.
+
+What the hardware allows for one-step RCAC (k0 = 1, y = z, Rz = I,
+Ru = ru I, P(0) = I / Rtheta) when nothing but the arithmetic is left: the
+whole controller state in **one packed float64 array** (`pack`), one compiled
+function per step and no validation, no Python objects, no allocation but the
+returned u. Two variants:
+
+- streaming, ``u = limit_step(state, z)``: called from the same Python plant
+  loop as the other streaming paths;
+- whole run, ``limit_run(state, A, B, C, R, Z, U)``: the plant
+  x <- A x + B u, z = C x - r inside the compiled loop.
+
+The arithmetic is the engine's (`core._kernels`): phi(k) = [u(k-1..k-nc);
+z(k-1..k-nc); g(k)], Phi = I kron phi', filtered rows X = [Phi_f(k);
+sqrt(ru) Phi(k-1)] with t = [-(z - u_f); 0], P <- P / lam, then one exact
+rank-one update per row (g = P x summed column by column, s = 1 + x' g,
+theta <- theta - g (x' theta - t) / s, P[a, b] -= g[a] g[b] / s on full rows,
+so P stays exactly symmetric), u = Phi(k) theta. The rows are built from the
+history of phi rather than of Phi (the same numbers: the skipped terms are
+exact zeros). tests/test_bench.py checks that u equals `RCAC`'s to rounding.
+
+The functions are plain Python until `compiled()` compiles them with numba
+(imported only then); without numba the bench leaves the limit out rather
+than timing the plain-Python form.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["pack", "layout", "limit_step", "limit_run", "compiled", "available", "HEADER"]
+
+#: Slots at the start of the state: nc, lu, lz, nf, integrator, lam, sqrt(ru), rows.
+HEADER = 8
+
+
+def layout(nc: int, lu: int, lz: int, nf: int, integrator: bool, rows: int) -> dict:
+    """Offsets of the blocks of the packed state: name -> (start, size)."""
+    lphi = nc * (lu + lz) + (lz if integrator else 0)
+    lt = lu * lphi
+    sizes = [("Nf", nf * lz * lu), ("theta", lt), ("P", lt * lt), ("phi", lphi),
+             ("phi_hist", nf * lphi), ("u_hist", nf * lu), ("u", lu), ("z_prev", lz),
+             ("X", rows * lt), ("t", rows), ("g", lt)]
+    out, o = {}, HEADER
+    for name, n in sizes:
+        out[name] = (o, n)
+        o += n
+    out["end"] = (o, 0)
+    return out
+
+
+def pack(nc: int, Nf, *, integrator: bool = False, Rtheta: float = 1.0, Ru: float = 0.0,
+         lam: float = 1.0) -> np.ndarray:
+    """The packed initial state of the controller (theta = 0, P = I / Rtheta).
+
+    Parameters
+    ----------
+    nc : int
+        Controller order.
+    Nf : array_like, shape (nf,) or (nf, lz, lu)
+        Target-filter numerators.
+    integrator, Rtheta, Ru, lam
+        As in `retrocost.RCAC` (scalar weights).
+
+    Returns
+    -------
+    state : ndarray, shape (n,)
+        Header (`HEADER` slots), then the blocks of `layout`.
+    """
+    Nf = np.asarray(Nf, dtype=float)
+    Nf = Nf.reshape(-1, 1, 1) if Nf.ndim == 1 else Nf
+    nf, lz, lu = Nf.shape
+    rows = lz + (lu if Ru > 0 else 0)
+    lay = layout(nc, lu, lz, nf, integrator, rows)
+    s = np.zeros(lay["end"][0])
+    s[:HEADER] = [nc, lu, lz, nf, 1.0 if integrator else 0.0, lam, np.sqrt(Ru), rows]
+    o, n = lay["Nf"]
+    s[o:o + n] = Nf.ravel()
+    o, n = lay["P"]
+    lt = lay["theta"][1]
+    s[o:o + n] = (np.eye(lt) / Rtheta).ravel()
+    return s
+
+
+def _update(s, z):
+    """One step on the packed state `s` with z(k) (lz,); u(k) is left in s."""
+    nc = int(s[0])
+    lu = int(s[1])
+    lz = int(s[2])
+    nf = int(s[3])
+    integ = s[4] != 0.0
+    lam = s[5]
+    sru = s[6]
+    rows = int(s[7])
+    lphi = nc * (lu + lz) + (lz if integ else 0)
+    lt = lu * lphi
+    oNf = HEADER
+    oth = oNf + nf * lz * lu
+    oP = oth + lt
+    ophi = oP + lt * lt
+    oph = ophi + lphi
+    ouh = oph + nf * lphi
+    ou = ouh + nf * lu
+    oz = ou + lu
+    oX = oz + lz
+    ot = oX + rows * lt
+    og = ot + rows
+    # filter histories: shift in phi(k-1) and u(k-1)
+    for i in range(nf - 1, 0, -1):
+        for c in range(lphi):
+            s[oph + i * lphi + c] = s[oph + (i - 1) * lphi + c]
+        for b in range(lu):
+            s[ouh + i * lu + b] = s[ouh + (i - 1) * lu + b]
+    for c in range(lphi):
+        s[oph + c] = s[ophi + c]
+    for b in range(lu):
+        s[ouh + b] = s[ou + b]
+    # rows X = [Phi_f(k); sqrt(ru) Phi(k-1)], t = [-(z - u_f); 0]
+    for j in range(rows * lt):
+        s[oX + j] = 0.0
+    for a in range(lz):
+        uf = 0.0
+        for i in range(nf):
+            for b in range(lu):
+                uf += s[oNf + (i * lz + a) * lu + b] * s[ouh + i * lu + b]
+        s[ot + a] = -(z[a] - uf)
+        for b in range(lu):
+            for c in range(lphi):
+                acc = 0.0
+                for i in range(nf):
+                    acc += s[oNf + (i * lz + a) * lu + b] * s[oph + i * lphi + c]
+                s[oX + a * lt + b * lphi + c] = acc
+    for r in range(rows - lz):
+        s[ot + lz + r] = 0.0
+        for c in range(lphi):
+            s[oX + (lz + r) * lt + r * lphi + c] = sru * s[oph + c]
+    # P <- P / lam, then one exact rank-one update per row
+    if lam != 1.0:
+        inv_lam = 1.0 / lam
+        for j in range(lt * lt):
+            s[oP + j] *= inv_lam
+    for r in range(rows):
+        ox = oX + r * lt
+        for a in range(lt):
+            s[og + a] = 0.0
+        for b in range(lt):
+            xb = s[ox + b]
+            for a in range(lt):
+                s[og + a] += s[oP + b * lt + a] * xb
+        sv = 1.0
+        e = -s[ot + r]
+        for a in range(lt):
+            sv += s[ox + a] * s[og + a]
+            e += s[ox + a] * s[oth + a]
+        cf = e / sv
+        inv_s = 1.0 / sv
+        for a in range(lt):
+            ga = s[og + a]
+            s[oth + a] -= ga * cf
+            for b in range(lt):
+                s[oP + a * lt + b] -= ga * s[og + b] * inv_s
+    # phi(k): shift in u(k-1), z(k-1) and the integrator; u(k) = Phi(k) theta
+    for i in range(nc - 1, 0, -1):
+        for b in range(lu):
+            s[ophi + i * lu + b] = s[ophi + (i - 1) * lu + b]
+        for a in range(lz):
+            s[ophi + nc * lu + i * lz + a] = s[ophi + nc * lu + (i - 1) * lz + a]
+    if nc > 0:
+        for b in range(lu):
+            s[ophi + b] = s[ou + b]
+        for a in range(lz):
+            s[ophi + nc * lu + a] = s[oz + a]
+    if integ:
+        for a in range(lz):
+            s[ophi + nc * (lu + lz) + a] += s[oz + a]
+    for a in range(lz):
+        s[oz + a] = z[a]
+    for b in range(lu):
+        acc = 0.0
+        for c in range(lphi):
+            acc += s[oth + b * lphi + c] * s[ophi + c]
+        s[ou + b] = acc
+    return ou
+
+
+def limit_step(s, z):
+    """Streaming limit: one step with z(k) (lz,); returns a copy of u(k) (lu,)."""
+    ou = _update(s, z)
+    return s[ou:ou + int(s[1])].copy()
+
+
+def limit_run(s, A, B, C, R, Z, U):
+    """Whole-run limit: y = C x, z = y - R[i], u = step(z), x <- A x + B u.
+
+    `R` (nsteps, lz) is the command; `Z` and `U` (nsteps, lz) and (nsteps, lu)
+    receive z and u. The plant starts from rest; returns the final x.
+    """
+    n = A.shape[0]
+    m = B.shape[1]
+    p = C.shape[0]
+    x = np.zeros(n)
+    xn = np.empty(n)
+    z = np.empty(p)
+    for i in range(R.shape[0]):
+        for a in range(p):
+            acc = 0.0
+            for b in range(n):
+                acc += C[a, b] * x[b]
+            z[a] = acc - R[i, a]
+            Z[i, a] = z[a]
+        ou = _update(s, z)
+        for b in range(m):
+            U[i, b] = s[ou + b]
+        for a in range(n):
+            acc = 0.0
+            for b in range(n):
+                acc += A[a, b] * x[b]
+            acc2 = 0.0
+            for b in range(m):
+                acc2 += B[a, b] * s[ou + b]
+            xn[a] = acc + acc2
+        for a in range(n):
+            x[a] = xn[a]
+    return x
+
+
+_COMPILED = None
+
+
+def available() -> bool:
+    """True when numba can be imported (and is not disabled for retrocost)."""
+    from ..core._kernels import NUMBA_ENABLED
+    return bool(NUMBA_ENABLED)
+
+
+def compiled():
+    """(limit_step, limit_run) compiled with numba, or None without numba.
+
+    numba is imported here, not with this module; the first call compiles
+    (or loads the cache next to this file).
+    """
+    global _COMPILED, _update
+    if _COMPILED is None and available():
+        import numba
+        jit = numba.njit(cache=True, nogil=True)
+        if not isinstance(_update, numba.core.dispatcher.Dispatcher):
+            _update = jit(_update)     # the callers below resolve it when compiled
+        _COMPILED = (jit(limit_step), jit(limit_run))
+    return _COMPILED
