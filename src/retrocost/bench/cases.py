@@ -19,6 +19,7 @@ timed give the same numbers.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -32,8 +33,8 @@ from . import limit
 from .reference import ReferenceRCAC
 
 __all__ = ["ControlCase", "EstimatorCase", "CONTROL_CASES", "ESTIMATOR_CASES", "square_wave",
-           "mimo_chain", "check_control_case", "check_estimator_case", "limit_stream",
-           "limit_whole_run"]
+           "mimo_chain", "plant_loop", "check_control_case", "check_estimator_case",
+           "limit_stream", "limit_whole_run"]
 
 SQUARE_PERIOD = 1000     # samples; keeps the loop excited (see square_wave)
 
@@ -74,7 +75,10 @@ class ControlCase:
     family: str = "SISO"
 
     def plant(self):
-        return self.make_plant()
+        """The plant (made once per case; nothing the bench runs changes it)."""
+        if "_plant" not in self.__dict__:
+            self.__dict__["_plant"] = self.make_plant()
+        return self.__dict__["_plant"]
 
     def matrices(self):
         """(A, B, C) of the plant as C-contiguous float arrays."""
@@ -82,7 +86,10 @@ class ControlCase:
         return tuple(np.ascontiguousarray(np.asarray(M, dtype=float)) for M in (G.A, G.B, G.C))
 
     def Nf(self) -> np.ndarray:
-        return markov_parameters(self.plant(), self.n_markov)
+        """The target filter H1..H_{n_markov}, shape (nf, lz, lu) (a copy)."""
+        if "_Nf" not in self.__dict__:
+            self.__dict__["_Nf"] = markov_parameters(self.plant(), self.n_markov)
+        return self.__dict__["_Nf"].copy()
 
     def limit_state(self) -> np.ndarray:
         """The packed initial state of the minimal compiled loop (`bench.limit.pack`)."""
@@ -100,8 +107,7 @@ class ControlCase:
         return lz + (lu if self.kw.get("Ru", 0.0) > 0 else 0)
 
     def controller(self) -> RCAC:
-        G = self.plant()
-        return RCAC(self.nc, markov_parameters(G, self.n_markov), **self.kw)
+        return RCAC(self.nc, self.Nf(), **self.kw)
 
     def reference(self) -> ReferenceRCAC:
         return ReferenceRCAC(self.nc, self.Nf(), **self.kw)
@@ -168,12 +174,12 @@ def _rel(a, b) -> float:
     return float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(b)))))
 
 
-def plant_loop(case: ControlCase, step, r: np.ndarray) -> np.ndarray:
+def plant_loop(A, B, C, step, r: np.ndarray) -> np.ndarray:
     """The Python plant loop of the streaming paths; returns u (nsteps, lu).
 
-    x(0) = 0; per sample z = C x - r(k), u = step(z), x <- A x + B u.
+    x(0) = 0; per sample z = C x - r(k), u = step(z), x <- A x + B u, all in
+    NumPy: the same loop around every streaming path the bench times.
     """
-    A, B, C = case.matrices()
     x = np.zeros(A.shape[0])
     U = np.empty((r.shape[0], B.shape[1]))
     for k in range(r.shape[0]):
@@ -184,8 +190,7 @@ def plant_loop(case: ControlCase, step, r: np.ndarray) -> np.ndarray:
 
 def limit_stream(case: ControlCase, r: np.ndarray, step=limit.limit_step) -> np.ndarray:
     """u of the streaming limit ``step(state, z)`` in `plant_loop`."""
-    state = case.limit_state()
-    return plant_loop(case, lambda z: step(state, z), r)
+    return plant_loop(*case.matrices(), partial(step, case.limit_state()), r)
 
 
 def limit_whole_run(case: ControlCase, r: np.ndarray, run=limit.limit_run) -> np.ndarray:
@@ -206,8 +211,9 @@ def check_control_case(case: ControlCase, nsteps: int = 300, nruns: int = 3) -> 
     1e-10); `simulate` and `simulate_batch` (the engine's own kernels, 1e-12).
     """
     r = case.command(nsteps)
-    u_stream = plant_loop(case, case.controller().step, r)
-    out = {"check_rel_error": _rel(plant_loop(case, case.reference().step, r), u_stream)}
+    ABC = case.matrices()
+    u_stream = plant_loop(*ABC, case.controller().step, r)
+    out = {"check_rel_error": _rel(plant_loop(*ABC, case.reference().step, r), u_stream)}
     G = case.plant()
     out["check_simulate_rel_error"] = _rel(simulate(G, case.controller(), r).u, u_stream)
     batch = simulate_batch(G, case.controller(), r, nruns=nruns, record=("u",))

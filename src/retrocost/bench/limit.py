@@ -84,7 +84,11 @@ def pack(nc: int, Nf, *, integrator: bool = False, Rtheta: float = 1.0, Ru: floa
 
 
 def _update(s, z):
-    """One step on the packed state `s` with z(k) (lz,); u(k) is left in s."""
+    """One step on the packed state `s` with z(k) (lz,); u(k) is left in s.
+
+    Returns the offset of u(k) in `s`. The blocks are taken as views of `s`
+    (no copy), so the loops index arrays with non-negative loop counters.
+    """
     nc = int(s[0])
     lu = int(s[1])
     lz = int(s[2])
@@ -95,92 +99,105 @@ def _update(s, z):
     rows = int(s[7])
     lphi = nc * (lu + lz) + (lz if integ else 0)
     lt = lu * lphi
-    oNf = HEADER
-    oth = oNf + nf * lz * lu
-    oP = oth + lt
-    ophi = oP + lt * lt
-    oph = ophi + lphi
-    ouh = oph + nf * lphi
-    ou = ouh + nf * lu
-    oz = ou + lu
-    oX = oz + lz
-    ot = oX + rows * lt
-    og = ot + rows
+    o = HEADER
+    Nf = s[o:o + nf * lz * lu].reshape((nf, lz, lu))
+    o += nf * lz * lu
+    theta = s[o:o + lt]
+    o += lt
+    P = s[o:o + lt * lt].reshape((lt, lt))
+    o += lt * lt
+    phi = s[o:o + lphi]
+    o += lphi
+    ph = s[o:o + nf * lphi].reshape((nf, lphi))
+    o += nf * lphi
+    uh = s[o:o + nf * lu].reshape((nf, lu))
+    o += nf * lu
+    ou = o
+    u = s[o:o + lu]
+    o += lu
+    zp = s[o:o + lz]
+    o += lz
+    X = s[o:o + rows * lt].reshape((rows, lt))
+    o += rows * lt
+    t = s[o:o + rows]
+    o += rows
+    g = s[o:o + lt]
     # filter histories: shift in phi(k-1) and u(k-1)
     for i in range(nf - 1, 0, -1):
         for c in range(lphi):
-            s[oph + i * lphi + c] = s[oph + (i - 1) * lphi + c]
+            ph[i, c] = ph[i - 1, c]
         for b in range(lu):
-            s[ouh + i * lu + b] = s[ouh + (i - 1) * lu + b]
+            uh[i, b] = uh[i - 1, b]
     for c in range(lphi):
-        s[oph + c] = s[ophi + c]
+        ph[0, c] = phi[c]
     for b in range(lu):
-        s[ouh + b] = s[ou + b]
+        uh[0, b] = u[b]
     # rows X = [Phi_f(k); sqrt(ru) Phi(k-1)], t = [-(z - u_f); 0]
-    for j in range(rows * lt):
-        s[oX + j] = 0.0
+    for r in range(rows):
+        for c in range(lt):
+            X[r, c] = 0.0
     for a in range(lz):
         uf = 0.0
         for i in range(nf):
             for b in range(lu):
-                uf += s[oNf + (i * lz + a) * lu + b] * s[ouh + i * lu + b]
-        s[ot + a] = -(z[a] - uf)
+                uf += Nf[i, a, b] * uh[i, b]
+        t[a] = -(z[a] - uf)
         for b in range(lu):
             for c in range(lphi):
                 acc = 0.0
                 for i in range(nf):
-                    acc += s[oNf + (i * lz + a) * lu + b] * s[oph + i * lphi + c]
-                s[oX + a * lt + b * lphi + c] = acc
+                    acc += Nf[i, a, b] * ph[i, c]
+                X[a, b * lphi + c] = acc
     for r in range(rows - lz):
-        s[ot + lz + r] = 0.0
+        t[lz + r] = 0.0
         for c in range(lphi):
-            s[oX + (lz + r) * lt + r * lphi + c] = sru * s[oph + c]
+            X[lz + r, r * lphi + c] = sru * ph[0, c]
     # P <- P / lam, then one exact rank-one update per row
     if lam != 1.0:
         inv_lam = 1.0 / lam
-        for j in range(lt * lt):
-            s[oP + j] *= inv_lam
+        for a in range(lt):
+            for b in range(lt):
+                P[a, b] *= inv_lam
     for r in range(rows):
-        ox = oX + r * lt
         for a in range(lt):
-            s[og + a] = 0.0
+            g[a] = 0.0
         for b in range(lt):
-            xb = s[ox + b]
+            xb = X[r, b]
             for a in range(lt):
-                s[og + a] += s[oP + b * lt + a] * xb
+                g[a] += P[b, a] * xb
         sv = 1.0
-        e = -s[ot + r]
+        e = -t[r]
         for a in range(lt):
-            sv += s[ox + a] * s[og + a]
-            e += s[ox + a] * s[oth + a]
+            sv += X[r, a] * g[a]
+            e += X[r, a] * theta[a]
         cf = e / sv
         inv_s = 1.0 / sv
         for a in range(lt):
-            ga = s[og + a]
-            s[oth + a] -= ga * cf
+            ga = g[a]
+            theta[a] -= ga * cf
             for b in range(lt):
-                s[oP + a * lt + b] -= ga * s[og + b] * inv_s
+                P[a, b] -= ga * g[b] * inv_s
     # phi(k): shift in u(k-1), z(k-1) and the integrator; u(k) = Phi(k) theta
     for i in range(nc - 1, 0, -1):
         for b in range(lu):
-            s[ophi + i * lu + b] = s[ophi + (i - 1) * lu + b]
+            phi[i * lu + b] = phi[(i - 1) * lu + b]
         for a in range(lz):
-            s[ophi + nc * lu + i * lz + a] = s[ophi + nc * lu + (i - 1) * lz + a]
+            phi[nc * lu + i * lz + a] = phi[nc * lu + (i - 1) * lz + a]
     if nc > 0:
         for b in range(lu):
-            s[ophi + b] = s[ou + b]
+            phi[b] = u[b]
         for a in range(lz):
-            s[ophi + nc * lu + a] = s[oz + a]
+            phi[nc * lu + a] = zp[a]
     if integ:
         for a in range(lz):
-            s[ophi + nc * (lu + lz) + a] += s[oz + a]
+            phi[nc * (lu + lz) + a] += zp[a]
     for a in range(lz):
-        s[oz + a] = z[a]
+        zp[a] = z[a]
     for b in range(lu):
         acc = 0.0
         for c in range(lphi):
-            acc += s[oth + b * lphi + c] * s[ophi + c]
-        s[ou + b] = acc
+            acc += theta[b * lphi + c] * phi[c]
+        u[b] = acc
     return ou
 
 

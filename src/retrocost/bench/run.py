@@ -1,22 +1,25 @@
-"""`retrocost bench`: the benchmark suites, their registry and the report.
+"""`retrocost bench`: the benchmark suites, their registry, the targets and the report.
 
 Every suite is a function ``measure(quick) -> dict`` returning flat
-``str -> number`` results (seconds are reported as ``*_us`` per step, ratios as
-``*_x``). Suites register in two ways:
+``str -> number`` results (per-step times as ``<case>.<path>_us``, ratios as
+``<case>.<path>_vs_<baseline>``). Suites register in two ways:
 
 - here, with ``@register("name")`` on a function of this package; or
 - as a module ``retrocost/bench/<name>.py`` that defines ``measure(quick)``:
   every such module is found and called by `measure` (no edit of this file;
   calling it from `measure` as well would run it twice).
 
-Timings are measured here, never in unit tests. The machine is shared, so each
-time is the minimum over repeats of short runs (the least-disturbed one), and
-every suite checks that the paths it times give the same numbers first.
+Timings are measured here, never in unit tests. The machine may be shared, so
+every time is CPU time (of the measuring thread; of all threads for the
+threaded batch), the minimum over rounds in which the paths of all cases take
+turns (interleaved), and every suite first checks that the paths it times give
+the same numbers.
 """
 
 from __future__ import annotations
 
 import importlib
+import inspect
 import json
 import os
 import pkgutil
@@ -24,22 +27,33 @@ import platform
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
-from ..core import _kernels
-
-__all__ = ["run_bench", "measure", "register", "SUITES", "best_time", "loop_time", "Timing",
-           "TARGETS"]
+__all__ = ["run_bench", "measure", "register", "SUITES", "best_time", "interleaved", "Timing",
+           "TimedPath", "TARGETS", "STREAM_PATHS", "RUN_PATHS", "evaluate_targets"]
 
 #: name -> measure(quick) -> dict; filled by @register and by module discovery.
 SUITES: dict = {}
-_PRIVATE_MODULES = {"run", "reference", "cases", "soak"}
+_PRIVATE_MODULES = {"run", "reference", "cases", "soak", "limit", "present"}
+
+#: Paths of the control cases. Streaming: a Python plant loop around a per-sample
+#: call (the NumPy loop, `RCAC.step`, the compiled limit); whole run: the plant
+#: inside one call (`simulate`, `simulate_batch`, the compiled limit).
+STREAM_PATHS = ("numpy", "step", "limit_step")
+RUN_PATHS = ("simulate", "batch", "limit")
 
 
-def register(name: str):
-    """Decorator: add ``func(quick) -> dict`` to the suites run by `measure`."""
+def register(name: str, units=None):
+    """Decorator: add ``func(quick) -> dict`` to the suites run by `measure`.
+
+    `units(quick)` (optional) is the number of progress steps the suite
+    reports through its ``progress`` argument (one per call), 1 otherwise.
+    """
     def deco(func):
+        func.units = units
         SUITES[name] = func
         return func
     return deco
@@ -61,7 +75,7 @@ def _discover() -> dict:
 
 # -- timing helpers -------------------------------------------------------------
 class Timing(tuple):
-    """(cpu, wall): minimum thread CPU time and minimum wall time over repeats (s)."""
+    """(cpu, wall): minimum CPU time and minimum wall time over repeats (s)."""
 
     def __new__(cls, cpu, wall):
         return super().__new__(cls, (cpu, wall))
@@ -77,12 +91,12 @@ class Timing(tuple):
 
 
 def best_time(func, repeats: int, setup=None, cpu_clock=time.thread_time) -> Timing:
-    """Minimum thread-CPU and wall time of `repeats` calls of ``func(setup())``.
+    """Minimum CPU and wall time of `repeats` calls of ``func(setup())`` (or ``func()``).
 
     On a shared machine the wall time includes the time other processes hold
     the core; the CPU time of the measuring thread does not, so it is the
-    primary figure for single-threaded paths (both are reported). Threaded
-    code passes ``cpu_clock=time.process_time`` (CPU time of all threads).
+    primary figure. Threaded code passes ``cpu_clock=time.process_time`` (CPU
+    time of all threads).
     """
     cpu = wall = float("inf")
     for _ in range(repeats):
@@ -94,128 +108,186 @@ def best_time(func, repeats: int, setup=None, cpu_clock=time.thread_time) -> Tim
     return Timing(cpu, wall)
 
 
-def loop_time(plant, command, repeats: int, fresh) -> Timing:
-    """Per-step time of a Python closed loop z = C x - r, u = step(z), x+ = A x + B u.
+@dataclass
+class TimedPath:
+    """One timed path: ``run(setup())`` does `steps` samples (setup is not timed)."""
 
-    ``fresh()`` returns a new `step` (from rest) before each repeat.
+    run: object
+    setup: object
+    steps: int
+    cpu_clock: object = time.thread_time
+
+
+def interleaved(groups: dict, rounds: int, progress=None) -> dict:
+    """Per-step `Timing` of every path, minimum over `rounds` interleaved rounds.
+
+    `groups` maps a case name to ``{path: TimedPath}``. In each round every
+    path of every case runs once, in turn, so a slow spell of a shared machine
+    hits all of them; ``progress(text)`` is called after each case of a round.
+    Returns ``{case: {path: Timing per step}}``.
     """
-    A, B, C = (np.asarray(M, dtype=float) for M in (plant.A, plant.B, plant.C))
-    n = command.shape[0]
-
-    def once(f):
-        x = np.zeros(A.shape[0])
-        for k in range(n):
-            u = f(C @ x - command[k])
-            x = A @ x + B @ u
-    return best_time(once, repeats, setup=fresh) / n
+    best = {c: {p: [float("inf"), float("inf")] for p in paths} for c, paths in groups.items()}
+    for rnd in range(rounds):
+        for case, paths in groups.items():
+            for name, tp in paths.items():
+                t = best_time(tp.run, 1, setup=tp.setup, cpu_clock=tp.cpu_clock) / tp.steps
+                b = best[case][name]
+                b[0], b[1] = min(b[0], t.cpu), min(b[1], t.wall)
+            if progress is not None:
+                progress(f"round {rnd + 1}/{rounds} {case}")
+    return {c: {p: Timing(*v) for p, v in paths.items()} for c, paths in best.items()}
 
 
 def _sizes(quick: bool) -> dict:
-    # whole runs: many short repeats, so that the minimum catches an undisturbed one
+    """Samples per timed call (divided by a case's `_scale`) and rounds."""
     if quick:
-        return dict(loop=2000, ref=500, run=5000, run_reps=15, batch_runs=32, batch_steps=2000,
-                    reps=5)
-    return dict(loop=10000, ref=2000, run=20000, run_reps=25, batch_runs=64, batch_steps=5000,
-                reps=9)
+        return dict(stream=1000, run=5000, batch_runs=8, batch_steps=1000, rounds=3)
+    return dict(stream=4000, run=20000, batch_runs=32, batch_steps=2000, rounds=7)
+
+
+def _scale(case) -> int:
+    """Large cases take fewer samples per call: about sqrt(RLS work / 5000)."""
+    return max(1, int(round(np.sqrt(case.ltheta ** 2 * case.rows / 5000.0))))
+
+
+def _ratios(name: str, times: dict) -> dict:
+    """Keys of one case: ``<path>_us`` (CPU), ``<path>_wall_us``, ``_vs_numpy``, ``_vs_limit``.
+
+    ``<path>_vs_numpy`` = numpy_us / path_us (how many times faster than the
+    NumPy loop); ``<path>_vs_limit`` = limit / path with the streaming limit
+    for streaming paths and the whole-run limit for whole runs (1 = at the
+    limit, 0.5 = twice its cost).
+    """
+    out = {}
+    for path, t in times.items():
+        out[f"{name}.{path}_us"] = t.cpu * 1e6
+        out[f"{name}.{path}_wall_us"] = t.wall * 1e6
+    ref = times["numpy"].cpu
+    for path, t in times.items():
+        if path != "numpy":
+            out[f"{name}.{path}_vs_numpy"] = ref / t.cpu
+        lim = "limit_step" if path in STREAM_PATHS else "limit"
+        if lim in times and path != lim:
+            out[f"{name}.{path}_vs_limit"] = times[lim].cpu / t.cpu
+    return out
 
 
 # -- the suites of this module ------------------------------------------------------
-def _timings(name, ref: Timing, single: dict, batch: dict) -> dict:
-    """Result keys: single-thread paths by CPU time, batches (threads) by wall time.
-
-    ``<path>_us`` is the figure the ratios ``<path>_x`` use; ``<path>_wall_us``
-    (single-thread paths) is the wall time of the same repeats.
-    """
-    out = {f"{name}.numpy_reference_us": ref.cpu * 1e6,
-           f"{name}.numpy_reference_wall_us": ref.wall * 1e6}
-    for path, t in single.items():
-        out[f"{name}.{path}_us"] = t.cpu * 1e6
-        out[f"{name}.{path}_wall_us"] = t.wall * 1e6
-        out[f"{name}.{path}_x"] = ref.cpu / t.cpu
-    for path, t in batch.items():
-        out[f"{name}.{path}_us"] = t.wall * 1e6
-        out[f"{name}.{path}_cpu_us"] = t.cpu * 1e6       # all threads together
-        out[f"{name}.{path}_x"] = ref.cpu / t.wall
-    return out
-
-
-@register("rcac")
-def measure_control(quick: bool = False) -> dict:
-    """RCAC: NumPy reference, streaming step(), whole-run simulate, simulate_batch."""
+def _control_paths(case, sz: dict, kernels) -> tuple[dict, dict]:
+    """The `TimedPath`s of one control case and facts about them."""
     from ..batch import simulate_batch
     from ..simulate import simulate
+    from .cases import plant_loop
+    G = case.plant()
+    A, B, C = case.matrices()
+    scale = _scale(case)
+    ns, nw = sz["stream"] // scale, sz["run"] // scale
+    nb, nbs = sz["batch_runs"], max(100, sz["batch_steps"] // scale)
+    r_s, r_w, r_b = case.command(ns), case.command(nw), case.command(nbs)
+
+    def stream(step):
+        plant_loop(A, B, C, step, r_s)
+
+    paths = {"numpy": TimedPath(stream, lambda: case.reference().step, ns),
+             "step": TimedPath(stream, lambda: case.controller().step, ns)}
+    if kernels is not None:
+        paths["limit_step"] = TimedPath(stream, lambda: partial(kernels[0], case.limit_state()),
+                                        ns)
+    ctl = case.controller()
+    paths["simulate"] = TimedPath(lambda c: simulate(G, c, r_w), lambda: ctl, nw)
+    paths["batch"] = TimedPath(lambda c: simulate_batch(G, c, r_b, nruns=nb, record=("u",)),
+                               lambda: ctl, nb * nbs, time.process_time)
+    if kernels is not None:
+        Z, U = np.empty_like(r_w), np.empty((nw, B.shape[1]))
+        paths["limit"] = TimedPath(lambda s: kernels[1](s, A, B, C, r_w, Z, U),
+                                   case.limit_state, nw)
+    facts = {"ltheta": case.ltheta, "rows": case.rows, "stream_steps": ns, "run_steps": nw,
+             "batch_runs": nb, "batch_steps": nbs}
+    return paths, facts
+
+
+def _control_units(quick: bool) -> int:
+    from .cases import CONTROL_CASES
+    return len(CONTROL_CASES) * (1 + _sizes(quick)["rounds"])
+
+
+@register("rcac", units=_control_units)
+def measure_control(quick: bool = False, progress=None) -> dict:
+    """RCAC per case: NumPy loop, step(), the streaming limit, simulate, batch, the limit.
+
+    The streaming paths run inside the same Python plant loop
+    (`cases.plant_loop`); the whole runs include the plant. Without numba the
+    limit paths are absent (``limit_available`` = 0), not replaced.
+    """
+    from ..core import _kernels
+    from . import limit
     from .cases import CONTROL_CASES, check_control_case
+    tick = progress or (lambda text: None)
     sz = _sizes(quick)
-    out = {}
+    kernels = limit.compiled()
+    out = {"limit_available": int(kernels is not None), "rounds": sz["rounds"],
+           "numba": bool(_kernels.NUMBA_ENABLED)}
+    groups = {}
     for name, case in CONTROL_CASES.items():
-        res = {f"{name}.{k}": v for k, v in check_control_case(case).items()}
-        G = case.plant()
-        m = G.ninputs
-        zero = np.zeros(m)
-        r_loop, r_ref = case.command(sz["loop"]), case.command(sz["ref"])
-        case.controller().step(np.zeros(G.noutputs))            # compile / load the kernels
-        plant = loop_time(G, r_loop, sz["reps"], lambda: (lambda z: zero))
-        t_step = loop_time(G, r_loop, sz["reps"], lambda: case.controller().step) - plant
-        t_ref = loop_time(G, r_ref, sz["reps"], lambda: case.reference().step) - plant
-        r_run = case.command(sz["run"])
-        ctl = case.controller()
-        simulate(G, ctl, r_run[:100])
-        t_sim = best_time(lambda: simulate(G, ctl, r_run), sz["run_reps"]) / sz["run"]
-        nb, ns = sz["batch_runs"], sz["batch_steps"]
-        r_b = case.command(ns)
-        simulate_batch(G, ctl, r_b[:50], nruns=2)
-        reps_b = max(3, sz["reps"] // 2)
-        t_batch = best_time(lambda: simulate_batch(G, ctl, r_b, nruns=nb, record=("z",)),
-                            reps_b, cpu_clock=time.process_time) / (nb * ns)
-        t_batch1 = best_time(lambda: simulate_batch(G, ctl, r_b, nruns=nb, record=("z",),
-                                                    workers=1), reps_b,
-                             cpu_clock=time.process_time) / (nb * ns)
-        res.update(_timings(name, t_ref, {"step": t_step, "simulate": t_sim},
-                            {"batch": t_batch, "batch_1thread": t_batch1}))
-        res[f"{name}.ltheta"] = ctl.ltheta
-        res[f"{name}.batch_runs"] = nb
-        # the original key of the foundation's bench, kept for continuity
-        res[f"{name}.speedup_vs_numpy"] = res[f"{name}.step_x"]
-        out.update(res)
+        # the check also loads (or compiles) every kernel timed below
+        checks = check_control_case(case, nsteps=max(60, 300 // _scale(case)))
+        out.update({f"{name}.{k}": v for k, v in checks.items()})
+        groups[name], facts = _control_paths(case, sz, kernels)
+        out.update({f"{name}.{k}": v for k, v in facts.items()})
+        tick(f"checked {name}")
+    for name, times in interleaved(groups, sz["rounds"], tick).items():
+        out.update(_ratios(name, times))
+    out.update({f"{name}.batch_workers": _workers() for name in CONTROL_CASES})
     return out
+
+
+def _workers() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") \
+        else (os.cpu_count() or 1)
 
 
 @register("corrected_model")
 def measure_estimators(quick: bool = False) -> dict:
-    """CorrectedModel (input reconstruction): reference loop, step(), run(), run_batch."""
+    """CorrectedModel (input reconstruction): NumPy loop, step(), run(), run_batch.
+
+    The NumPy loop is the reference RCAC inside a NumPy model loop (the
+    model copy x <- A x + B v, z = C x - y), the same work `CorrectedModel.step`
+    does per sample.
+    """
     from ..batch import run_batch
     from .cases import ESTIMATOR_CASES, check_estimator_case
     sz = _sizes(quick)
-    out = {}
+    out, groups = {}, {}
     for name, case in ESTIMATOR_CASES.items():
-        res = {f"{name}.{k}": v for k, v in check_estimator_case(case).items()}
+        out.update({f"{name}.{k}": v for k, v in check_estimator_case(case).items()})
         G = case.model()
         A, B, C = (np.asarray(M, dtype=float) for M in (G.A, G.B, G.C))
-        y_loop, y_ref, y_run = (case.record(n) for n in (sz["loop"], sz["ref"], sz["run"]))
+        ns, nw, nb = sz["stream"], sz["run"], sz["batch_runs"]
+        y_s, y_w, Yb = case.record(ns), case.record(nw), case.record(sz["batch_steps"], nruns=nb)
 
-        def ref_loop(step, y=y_ref):
+        def ref_loop(step, y=y_s, A=A, B=B, C=C):
             x = np.zeros(A.shape[0])
             for k in range(y.shape[0]):
                 v = step(C @ x - y[k])
                 x = A @ x + B @ v
 
-        def est_loop(est, y=y_loop):
+        def est_loop(est, y=y_s):
             for k in range(y.shape[0]):
                 est.step(y[k])
-        case.estimator().run(y_ref[:50])
-        t_ref = best_time(ref_loop, sz["reps"], setup=lambda: case.reference().step) / len(y_ref)
-        t_step = best_time(est_loop, sz["reps"], setup=case.estimator) / len(y_loop)
         est = case.estimator()
-        t_run = best_time(lambda: est.run(y_run), sz["run_reps"]) / sz["run"]
-        nb, ns = sz["batch_runs"], sz["batch_steps"]
-        Yb = case.record(ns, nruns=nb)
-        run_batch(est, Yb[:2, :50])
-        t_batch = best_time(lambda: run_batch(est, Yb, record=("v",)),
-                            max(3, sz["reps"] // 2), cpu_clock=time.process_time) / (nb * ns)
-        res.update(_timings(name, t_ref, {"step": t_step, "run": t_run}, {"batch": t_batch}))
-        res[f"{name}.ltheta"] = est.subsystem.ltheta
-        res[f"{name}.batch_runs"] = nb
-        out.update(res)
+        groups[name] = {
+            "numpy": TimedPath(ref_loop, lambda case=case: case.reference().step, ns),
+            "step": TimedPath(est_loop, case.estimator, ns),
+            "run": TimedPath(lambda e, y=y_w: e.run(y), lambda est=est: est, nw),
+            "batch": TimedPath(lambda e, Y=Yb: run_batch(e, Y, record=("v",)),
+                               lambda est=est: est, Yb.shape[0] * Yb.shape[1],
+                               time.process_time)}
+        for tp in groups[name].values():
+            tp.run(tp.setup())
+        out[f"{name}.ltheta"] = est.subsystem.ltheta
+        out[f"{name}.batch_runs"] = nb
+    for name, times in interleaved(groups, sz["rounds"]).items():
+        out.update(_ratios(name, times))
     return out
 
 
@@ -224,13 +296,15 @@ import time
 t0 = time.perf_counter()
 import numpy as np, retrocost as rc
 t1 = time.perf_counter()
+rc.RCAC, rc.simulate, rc.simulate_batch, rc.systems
+t2 = time.perf_counter()
 G = rc.systems.mimo_2x2()
 ctl = rc.RCAC(2, rc.markov_parameters(G, 1), integrator=True, Ru=0.01, lam=0.999)
 r = np.ones((100, 2))
-ctl.step(np.zeros(2)); t2 = time.perf_counter()
-rc.simulate(G, ctl, r); t3 = time.perf_counter()
-rc.simulate_batch(G, ctl, r, nruns=2); t4 = time.perf_counter()
-print(t1 - t0, t2 - t1, t3 - t2, t4 - t3)
+ctl.step(np.zeros(2)); t3 = time.perf_counter()
+rc.simulate(G, ctl, r); t4 = time.perf_counter()
+rc.simulate_batch(G, ctl, r, nruns=2); t5 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)
 """
 
 
@@ -245,17 +319,23 @@ def _first_call(cache_dir=None) -> list:
 
 @register("first_call")
 def measure_first_call(quick: bool = False) -> dict:
-    """Start-up in a fresh process: import, first step(), simulate and batch.
+    """Start-up in a fresh process: ``import retrocost``, the numeric stack, first calls.
 
+    ``import_s`` is ``import numpy, retrocost`` (lazy: no numba, python-control,
+    SciPy or matplotlib); ``import_numeric_s`` the first use of the public
+    names (which imports them); then the first step(), simulate and batch.
     "warm" uses the numba cache next to the sources (as every run after the
     first); the full bench also measures "cold" (an empty cache: compilation).
     """
     import tempfile
+
+    from ..core import _kernels
     out = {}
-    keys = ("import_s", "first_step_s", "first_simulate_s", "first_batch_s")
+    keys = ("import_s", "import_numeric_s", "first_step_s", "first_simulate_s",
+            "first_batch_s")
     if not _kernels.NUMBA_ENABLED:
         return out
-    warm = min((_first_call() for _ in range(2 if quick else 3)), key=sum)
+    warm = min((_first_call() for _ in range(1 if quick else 3)), key=sum)
     out.update({f"first_call.warm.{k}": v for k, v in zip(keys, warm)})
     if not quick:
         with tempfile.TemporaryDirectory() as tmp:
@@ -264,92 +344,87 @@ def measure_first_call(quick: bool = False) -> dict:
     return out
 
 
-# -- targets and the report ------------------------------------------------------------
-#: (key, comparison, value, meaning) checked and printed by `run_bench`.
-TARGETS = [
-    ("siso_nc4.simulate_us", "<=", 1.0, "SISO whole run about 1 us/step or less"),
-    ("siso_nc4.simulate_x", ">=", 40.0, "SISO whole run >= 40x the NumPy loop"),
-    ("siso_nc4.step_x", ">=", 5.0, "SISO streaming step() >= 5x the NumPy loop"),
-    ("mimo2x2_nc2.simulate_us", "<", 3.0, "2x2 MIMO whole run < 3 us/step"),
-]
+# -- targets ----------------------------------------------------------------------
+def _targets() -> list:
+    from .cases import CONTROL_CASES
+    out = [("siso_nc4.step_vs_numpy", ">=", 4.0, "streaming step() >= 4x the NumPy loop"),
+           ("siso_nc4.simulate_vs_numpy", ">=", 40.0, "whole run >= 40x the NumPy loop"),
+           ("siso_nc32.step_vs_numpy", ">=", 4.5, "streaming step() >= 4.5x the NumPy loop"),
+           ("siso_nc32.simulate_vs_numpy", ">=", 15.0, "whole run >= 15x the NumPy loop"),
+           ("mimo4x4_nc4.step_vs_numpy", ">=", 1.5, "streaming step() >= 1.5x the NumPy loop"),
+           ("mimo4x4_nc4.simulate_vs_numpy", ">=", 1.8, "whole run >= 1.8x the NumPy loop")]
+    out += [(f"{name}.simulate_vs_limit", ">=", 1 / 1.5, "whole run within 1.5x of the limit")
+            for name in CONTROL_CASES]
+    return out
 
 
-def measure(quick: bool = False, only=None) -> dict:
-    """Run the suites (all, or the names in `only`); return one flat dict."""
-    out = {"numba": bool(_kernels.NUMBA_ENABLED), "python": platform.python_version(),
-           "cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-           else (os.cpu_count() or 1), "quick": bool(quick)}
+#: (key, comparison, value, meaning), checked by `evaluate_targets` and printed
+#: per case (targets of issue 16; ratios of one run).
+TARGETS = _targets()
+
+
+def evaluate_targets(res: dict) -> dict:
+    """``target.<key>`` -> met (bool) for every target whose metric is in `res`."""
+    out = {}
+    for key, op, value, _ in TARGETS:
+        got = res.get(key)
+        if got is not None:
+            out[f"target.{key}"] = bool(got >= value if op == ">=" else got <= value)
+    return out
+
+
+def measure(quick: bool = False, only=None, progress: bool | None = None) -> dict:
+    """Run the suites (all, or the names in `only`); return one flat dict.
+
+    `progress`: show a bar on stderr (tqdm if installed, else the project's
+    bar); None (default) shows it only when stdout is a terminal.
+    """
+    from .present import progress_bar
+    out = {"python": platform.python_version(), "cpus": _workers(), "quick": bool(quick)}
     try:
         out["loadavg_1min"] = os.getloadavg()[0]
     except OSError:  # pragma: no cover
         pass
-    for name, func in _discover().items():
-        if only is not None and name not in only:
-            continue
-        out.update(func(quick))
-    if only is None or "rcac" in only:
-        for key, op, value, _ in TARGETS:
-            got = out.get(key)
-            if got is not None:
-                ok = got <= value if op == "<=" else got >= value if op == ">=" else got < value
-                out[f"target.{key}"] = bool(ok)
+    suites = {name: func for name, func in _discover().items()
+              if only is None or name in only}
+    units = {name: (func.units(quick) if getattr(func, "units", None) else 1)
+             for name, func in suites.items()}
+    show = sys.stdout.isatty() if progress is None else progress
+    with progress_bar(sum(units.values()), enabled=show) as bar:
+        for name, func in suites.items():
+            bar.show(name)
+            if "progress" in inspect.signature(func).parameters:
+                out.update(func(quick, progress=bar.advance))
+            else:
+                out.update(func(quick))
+                bar.advance(name)
+    if "numba" not in out:
+        from ..core import _kernels
+        out["numba"] = bool(_kernels.NUMBA_ENABLED)
+    out.update(evaluate_targets(out))
     return out
 
 
-def _fmt(v) -> str:
-    return f"{v:.3g}" if isinstance(v, float) else str(v)
-
-
-def _print_table(res: dict) -> None:
-    from .cases import CONTROL_CASES, ESTIMATOR_CASES
-    print(f"retrocost bench (numba {'on' if res['numba'] else 'off'}, python {res['python']}, "
-          f"{res['cpus']} CPUs, load {res.get('loadavg_1min', float('nan')):.1f}); "
-          "times are minima over repeats (shared machine): thread CPU time for one-thread "
-          "paths, wall time for the threaded batch; the Python loops of the control cases "
-          "exclude the plant update")
-    used = {"numba", "python", "cpus", "quick", "loadavg_1min"}
-    print(f"{'case':16s} {'ltheta':>6s}  {'path':36s} {'us/step':>9s} {'x numpy':>8s}")
-    rows = [("numpy_reference", "plain NumPy loop (reference)"),
-            ("step", "streaming step()"),
-            ("simulate", "simulate(), whole run"), ("run", "CorrectedModel.run(), whole run"),
-            ("batch", "batch, {runs} runs, {cpus} threads (wall)"),
-            ("batch_1thread", "batch, {runs} runs, 1 thread (wall)")]
-    for name in list(CONTROL_CASES) + list(ESTIMATOR_CASES):
-        if f"{name}.numpy_reference_us" not in res:
-            continue
-        first = True
-        for key, label in rows:
-            us = res.get(f"{name}.{key}_us")
-            if us is None:
-                continue
-            ratio = 1.0 if key == "numpy_reference" else res[f"{name}.{key}_x"]
-            label = label.format(runs=res.get(f"{name}.batch_runs"), cpus=res["cpus"])
-            lt = str(res[f"{name}.ltheta"]) if first else ""
-            cpu = res.get(f"{name}.{key}_cpu_us")
-            extra = f"   (CPU of all threads {cpu:.3f} us)" if cpu is not None else ""
-            print(f"{name if first else '':16s} {lt:>6s}  {label:36s} {us:9.3f} {ratio:7.1f}x"
-                  + extra)
-            first = False
-        used.update(k for k in res if k.startswith(name + "."))
-    targets = [(k, op, v, text) for k, op, v, text in TARGETS if f"target.{k}" in res]
-    if targets:
-        print("targets:")
-        for key, op, value, text in targets:
-            status = "met" if res[f"target.{key}"] else "NOT met"
-            print(f"  {text}: {key} = {res[key]:.3g} ({op} {value:g}) {status}")
-            used.add(f"target.{key}")
-    rest = [k for k in res if k not in used]
-    if rest:
-        print("other results:")
-        for k in rest:
-            print(f"  {k} = {_fmt(res[k])}")
-
-
 def run_bench(as_json: bool = False, quick: bool = False, soak: bool = False,
-              soak_steps: int | None = None) -> int:
+              soak_steps: int | None = None, plot: str | None = None, docs: str | None = None,
+              from_json: str | None = None) -> int:
     """Print the benchmark table (or JSON); return the exit code.
 
-    With ``soak=True`` run the long-run numerical soak (`bench/soak.py`) instead.
+    Parameters
+    ----------
+    as_json : bool
+        Print the flat results as JSON instead of the table.
+    quick : bool
+        Fewer and shorter rounds (well under a minute).
+    soak, soak_steps
+        Instead, the long-run numerical soak of P (`bench/soak.py`).
+    plot : str, optional
+        Also save the log-log plot of cost per step against ltheta (PNG).
+    docs : str, optional
+        Also rewrite the results table of this Markdown file
+        (docs/performance.md) from these results (`present.update_docs`).
+    from_json : str, optional
+        Do not measure: read results saved by ``retrocost bench --json``.
     """
     if soak:
         from .soak import run_soak
@@ -360,9 +435,21 @@ def run_bench(as_json: bool = False, quick: bool = False, soak: bool = False,
             from .soak import print_soak
             print_soak(res)
         return 0 if res["soak.ok"] else 1
-    res = measure(quick=quick)
+    from . import present
+    if from_json is not None:
+        with open(from_json) as fh:
+            res = json.load(fh)
+        res.update(evaluate_targets(res))
+    else:
+        res = measure(quick=quick)
     if as_json:
         print(json.dumps(res, indent=2, sort_keys=True))
-        return 0
-    _print_table(res)
+    else:
+        present.print_table(res)
+    if plot is not None:
+        present.plot_results(res).savefig(plot, dpi=120)
+        print(f"plot: {plot}", file=sys.stderr if as_json else sys.stdout)
+    if docs is not None:
+        present.update_docs(docs, res)
+        print(f"table: {docs}", file=sys.stderr if as_json else sys.stdout)
     return 0
