@@ -1,14 +1,19 @@
-"""RCAC closed loops: NumPy reference, streaming step(), whole-run simulate, batch.
+"""RCAC closed loops: the paths of `retrocost bench`, per case of `retrocost.bench.cases`.
 
-Each class checks, in `setup`, that the paths it times agree (the reference to
-1e-8, the compiled paths to 1e-12) before asv times anything. The cases are
-the fixed plants of `retrocost.bench.cases` (SISO nc = 4, ltheta = 9; 2x2).
+Streaming paths (the plain NumPy loop, `RCAC.step`, the compiled streaming
+limit) run inside the same Python plant loop (`cases.plant_loop`); whole runs
+(`simulate`, the compiled whole-run limit) include the plant. `setup` checks
+that the paths agree (`cases.check_control_case`) before asv times anything;
+without numba the limit benchmarks are skipped (NotImplementedError).
 """
+
+from functools import partial
 
 import numpy as np
 
 import retrocost as rc
-from retrocost.bench.cases import CONTROL_CASES, check_control_case
+from retrocost.bench import limit
+from retrocost.bench.cases import CONTROL_CASES, check_control_case, plant_loop
 
 CASES = list(CONTROL_CASES)
 
@@ -16,40 +21,47 @@ CASES = list(CONTROL_CASES)
 class ClosedLoop:
     """Per-run times; divide by `nsteps` for the per-step figure."""
 
-    params = (CASES, [2000])
+    params = (CASES, [1000])
     param_names = ["case", "nsteps"]
 
     def setup(self, case, nsteps):
         self.case = CONTROL_CASES[case]
-        check_control_case(self.case)
-        G = self.case.plant()
-        self.G = G
-        self.A, self.B, self.C = (np.asarray(M, dtype=float) for M in (G.A, G.B, G.C))
+        check_control_case(self.case, nsteps=100, nruns=2)
+        self.G = self.case.plant()
+        self.A, self.B, self.C = self.case.matrices()
         self.r = self.case.command(nsteps)
         self.ctl = self.case.controller()
-        rc.simulate(G, self.ctl, self.r[:50])      # load the compiled kernels
+        self.kernels = limit.compiled()
 
     def _loop(self, step):
-        A, B, C, r = self.A, self.B, self.C, self.r
-        x = np.zeros(A.shape[0])
-        for k in range(r.shape[0]):
-            u = step(C @ x - r[k])
-            x = A @ x + B @ u
+        plant_loop(self.A, self.B, self.C, step, self.r)
 
-    def time_numpy_reference(self, case, nsteps):
+    def time_numpy_loop(self, case, nsteps):
         self._loop(self.case.reference().step)
 
     def time_step(self, case, nsteps):
         self._loop(self.case.controller().step)
 
+    def time_limit_step(self, case, nsteps):
+        if self.kernels is None:
+            raise NotImplementedError("the limit needs numba")
+        self._loop(partial(self.kernels[0], self.case.limit_state()))
+
     def time_simulate(self, case, nsteps):
         rc.simulate(self.G, self.ctl, self.r)
+
+    def time_limit_run(self, case, nsteps):
+        if self.kernels is None:
+            raise NotImplementedError("the limit needs numba")
+        U = np.empty((self.r.shape[0], self.B.shape[1]))
+        self.kernels[1](self.case.limit_state(), self.A, self.B, self.C, self.r,
+                        np.empty_like(self.r), U)
 
 
 class Batch:
     """simulate_batch over `nruns` noise seeds (per-run measurement noise)."""
 
-    params = (CASES, [16, 64], [1, 2])
+    params = (["siso_nc4", "mimo2x2_nc4"], [16, 64], [1, 2])
     param_names = ["case", "nruns", "workers"]
     nsteps = 2000
 

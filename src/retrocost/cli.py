@@ -78,6 +78,13 @@ def _parser() -> argparse.ArgumentParser:
                          help="instead: the long-run soak of P (10^7 steps per case, minutes)")
     p_bench.add_argument("--soak-steps", type=_positive_int, default=None,
                          help="steps per soak case (default 10^7; 2*10^5 with --quick)")
+    p_bench.add_argument("--plot", metavar="PNG", default=None,
+                         help="also save the log-log plot of cost per step against ltheta")
+    p_bench.add_argument("--docs", metavar="MD", default=None,
+                         help="also rewrite the results table of this Markdown file "
+                              "(docs/performance.md)")
+    p_bench.add_argument("--from-json", metavar="JSON", default=None,
+                         help="do not measure: use results saved by `retrocost bench --json`")
     return parser
 
 
@@ -154,7 +161,8 @@ def _cmd_reproduce(args) -> int:
 def _cmd_bench(args) -> int:
     from .bench import run_bench
     return run_bench(as_json=args.json, quick=args.quick, soak=args.soak,
-                     soak_steps=args.soak_steps)
+                     soak_steps=args.soak_steps, plot=args.plot, docs=args.docs,
+                     from_json=args.from_json)
 
 
 def main(argv=None) -> int:

@@ -29,7 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["pack", "layout", "limit_step", "limit_run", "compiled", "available", "HEADER"]
+__all__ = ["pack", "layout", "limit_step", "limit_run", "compiled", "available", "HEADER",
+           "PLAIN_UPDATE"]
 
 #: Slots at the start of the state: nc, lu, lz, nf, integrator, lam, sqrt(ru), rows.
 HEADER = 8
@@ -199,6 +200,10 @@ def _update(s, z):
             acc += theta[b * lphi + c] * phi[c]
         u[b] = acc
     return ou
+
+
+#: the plain-Python update (`compiled` rebinds ``_update`` to its compiled form).
+PLAIN_UPDATE = _update
 
 
 def limit_step(s, z):

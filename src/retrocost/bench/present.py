@@ -21,6 +21,7 @@ TABLE_END = "<!-- bench-table: end -->"
 
 #: path key -> label (terminal table, docs, plot legend).
 PATH_LABELS = {
+    "plant_loop": "Python plant loop alone",
     "numpy": "NumPy loop",
     "step": "RCAC.step()",
     "limit_step": "limit, streaming",
@@ -54,9 +55,9 @@ def _conditions(res: dict) -> str:
 
 
 # -- the docs table -------------------------------------------------------------
-_DOC_HEADER = ["case", "ltheta", "rows", "NumPy loop", "`step()`", "streaming limit",
-               "`simulate`", "`simulate_batch`", "whole-run limit", "`step()` x limit",
-               "`simulate` x limit"]
+_DOC_HEADER = ["case", "ltheta", "rows", "plant loop alone", "NumPy loop", "`step()`",
+               "streaming limit", "`simulate`", "`simulate_batch`", "whole-run limit",
+               "`step()` x limit", "`simulate` x limit"]
 
 
 def docs_table(results: dict) -> str:
@@ -71,9 +72,10 @@ def docs_table(results: dict) -> str:
     Returns
     -------
     str
-        One row per control case: ltheta, RLS rows per step, then per path the
-        CPU time per step in microseconds and, in parentheses, how many times
-        faster than the NumPy loop; the last two columns are ``step()`` and
+        One row per control case: ltheta, RLS rows per step, the Python plant
+        loop alone (us per step), then per path the CPU time per step in
+        microseconds and, in parentheses, how many times faster than the NumPy
+        loop; the last two columns are ``step()`` and
         ``simulate`` as a fraction of the matching limit's speed (1 = at the
         limit). Absent paths (no limit without numba) show a dash.
     """
@@ -84,6 +86,8 @@ def docs_table(results: dict) -> str:
             us = results.get(f"{name}.{path}_us")
             if us is None:
                 return "-"
+            if path == "plant_loop":
+                return _num(us)
             ratio = 1.0 if path == "numpy" else results[f"{name}.{path}_vs_numpy"]
             return f"{_num(us)} ({_num(ratio)}x)"
 
@@ -139,6 +143,12 @@ def print_table(res: dict, file=None) -> None:
                           f"{res.get(f'{name}.batch_workers')} threads")
             if path in ("numpy", "step", "limit_step"):
                 label += " + plant loop"
+            if path == "plant_loop":
+                head = (f"{name:14s} {res[f'{name}.ltheta']:6d} {res[f'{name}.rows']:4d}"
+                        if first else " " * 26)
+                print(f"{head}  {label:34s} {us:9.3f}", file=out)
+                first = False
+                continue
             x_np = 1.0 if path == "numpy" else res[f"{name}.{path}_vs_numpy"]
             x_lim = res.get(f"{name}.{path}_vs_limit",
                             1.0 if path in ("limit", "limit_step") else None)
@@ -206,7 +216,7 @@ def plot_results(res: dict):
     fig, ax = new_figure(1, 1, width=7.5, height_per_row=4.8)
     cases = _cases(res)
     for i, path in enumerate(_PATHS):
-        color = f"C{i}"
+        color = f"C{i}" if path != "plant_loop" else "0.5"
         for family, style in (("SISO", "o-"), ("MIMO", "s--")):
             names = [n for n in cases if CONTROL_CASES[n].family == family
                      and f"{n}.{path}_us" in res]

@@ -33,7 +33,7 @@ from functools import partial
 import numpy as np
 
 __all__ = ["run_bench", "measure", "register", "SUITES", "best_time", "interleaved", "Timing",
-           "TimedPath", "TARGETS", "STREAM_PATHS", "RUN_PATHS", "evaluate_targets"]
+           "TimedPath", "TARGETS", "STREAM_PATHS", "RUN_PATHS", "PLANT_LOOP", "evaluate_targets"]
 
 #: name -> measure(quick) -> dict; filled by @register and by module discovery.
 SUITES: dict = {}
@@ -42,8 +42,11 @@ _PRIVATE_MODULES = {"run", "reference", "cases", "soak", "limit", "present"}
 #: Paths of the control cases. Streaming: a Python plant loop around a per-sample
 #: call (the NumPy loop, `RCAC.step`, the compiled limit); whole run: the plant
 #: inside one call (`simulate`, `simulate_batch`, the compiled limit).
+#: ``plant_loop`` (the Python plant loop around a step returning zeros) is the
+#: share of the streaming figures that is the loop itself; it has no ratios.
 STREAM_PATHS = ("numpy", "step", "limit_step")
 RUN_PATHS = ("simulate", "batch", "limit")
+PLANT_LOOP = "plant_loop"
 
 
 def register(name: str, units=None):
@@ -164,6 +167,8 @@ def _ratios(name: str, times: dict) -> dict:
         out[f"{name}.{path}_wall_us"] = t.wall * 1e6
     ref = times["numpy"].cpu
     for path, t in times.items():
+        if path == PLANT_LOOP:
+            continue
         if path != "numpy":
             out[f"{name}.{path}_vs_numpy"] = ref / t.cpu
         lim = "limit_step" if path in STREAM_PATHS else "limit"
@@ -188,7 +193,9 @@ def _control_paths(case, sz: dict, kernels) -> tuple[dict, dict]:
     def stream(step):
         plant_loop(A, B, C, step, r_s)
 
-    paths = {"numpy": TimedPath(stream, lambda: case.reference().step, ns),
+    zero = np.zeros(B.shape[1])
+    paths = {PLANT_LOOP: TimedPath(stream, lambda: (lambda z: zero), ns),
+             "numpy": TimedPath(stream, lambda: case.reference().step, ns),
              "step": TimedPath(stream, lambda: case.controller().step, ns)}
     if kernels is not None:
         paths["limit_step"] = TimedPath(stream, lambda: partial(kernels[0], case.limit_state()),
