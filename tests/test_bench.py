@@ -208,8 +208,9 @@ def _fake_results(limit_on=True):
     for i, (name, case) in enumerate(cases.CONTROL_CASES.items()):
         res[f"{name}.ltheta"], res[f"{name}.rows"] = case.ltheta, case.rows
         res[f"{name}.batch_runs"], res[f"{name}.batch_workers"] = 32, 2
-        times = {"plant_loop": 2.0, "numpy": 20.0 + i, "step": 5.0 + i, "limit_step": 3.0, "simulate": 0.5 + i,
-                 "batch": 0.6 + i, "limit": (0.5 + i) * (0.8 if i % 2 == 0 else 0.4)}
+        times = {"plant_loop": 2.0, "numpy": 20.0 + i, "step": 5.0 + i, "limit_step": 3.0,
+                 "simulate": 0.5 + i, "batch": 0.6 + i,
+                 "limit": (0.5 + i) * (0.8 if i % 2 == 0 else 0.4)}
         res.update(run._ratios(name, {p: run.Timing(us * 1e-6, us * 1e-6)
                                       for p, us in times.items()
                                       if limit_on or "limit" not in p}))
@@ -304,7 +305,8 @@ def test_suites_are_registered_and_modules_discovered(tmp_path, monkeypatch):
     assert not {"limit", "present", "reference", "cases"} & set(suites)
     # a new module retrocost/bench/<name>.py with measure(quick) is picked up
     import retrocost.bench as pkg
-    (tmp_path / "extra_case.py").write_text("def measure(quick=False):\n    return {'x.y_us': 1.0}\n")
+    (tmp_path / "extra_case.py").write_text(
+        "def measure(quick=False):\n    return {'x.y_us': 1.0}\n")
     monkeypatch.setattr(pkg, "__path__", list(pkg.__path__) + [str(tmp_path)])
     # let monkeypatch remove the imported module from sys.modules afterwards
     monkeypatch.setitem(sys.modules, "retrocost.bench.extra_case", None)

@@ -211,27 +211,34 @@ def plot_results(res: dict):
     SISO cases (nc = 2 ... 32) are solid lines with circles, MIMO cases
     (1x1, 2x2, 4x4, nc = 4) dashed with squares. Returns a matplotlib Figure.
     """
+    from matplotlib.lines import Line2D
+
     from ..plotting import new_figure
     from .cases import CONTROL_CASES
-    fig, ax = new_figure(1, 1, width=7.5, height_per_row=4.8)
+    fig, ax = new_figure(1, 1, width=9.0, height_per_row=4.8)
     cases = _cases(res)
+    handles = []
     for i, path in enumerate(_PATHS):
         color = f"C{i}" if path != "plant_loop" else "0.5"
+        drawn = False
         for family, style in (("SISO", "o-"), ("MIMO", "s--")):
             names = [n for n in cases if CONTROL_CASES[n].family == family
                      and f"{n}.{path}_us" in res]
-            if not names:
-                continue
-            lt = [res[f"{n}.ltheta"] for n in names]
-            us = [res[f"{n}.{path}_us"] for n in names]
-            ax.loglog(lt, us, style, color=color, ms=4,
-                      label=f"{PATH_LABELS[path]} ({family})")
+            if names:
+                ax.loglog([res[f"{n}.ltheta"] for n in names],
+                          [res[f"{n}.{path}_us"] for n in names], style, color=color, ms=4)
+                drawn = True
+        if drawn:
+            handles.append(Line2D([], [], color=color, lw=2, label=PATH_LABELS[path]))
+    handles += [Line2D([], [], color="k", marker="o", ms=4, label="SISO, nc = 2 ... 32"),
+                Line2D([], [], color="k", ls="--", marker="s", ms=4,
+                       label="MIMO 1x1, 2x2, 4x4, nc = 4")]
     ax.set_xlabel("ltheta (number of controller parameters)")
     ax.set_ylabel("CPU time per step (us)")
-    ax.set_title("retrocost bench: cost per step (SISO nc = 2..32; MIMO 1x1, 2x2, 4x4, nc = 4)",
-                 fontsize="medium")
+    ax.set_title("retrocost bench: cost per step; streaming paths include the Python "
+                 "plant loop", fontsize="medium")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="x-small", ncol=2, loc="upper left")
+    ax.legend(handles=handles, fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return fig
 
 

@@ -144,7 +144,7 @@ def interleaved(groups: dict, rounds: int, progress=None) -> dict:
 def _sizes(quick: bool) -> dict:
     """Samples per timed call (divided by a case's `_scale`) and rounds."""
     if quick:
-        return dict(stream=1000, run=5000, batch_runs=8, batch_steps=1000, rounds=3)
+        return dict(stream=600, run=3000, batch_runs=4, batch_steps=600, rounds=3)
     return dict(stream=4000, run=20000, batch_runs=32, batch_steps=2000, rounds=7)
 
 
@@ -237,7 +237,8 @@ def measure_control(quick: bool = False, progress=None) -> dict:
     groups = {}
     for name, case in CONTROL_CASES.items():
         # the check also loads (or compiles) every kernel timed below
-        checks = check_control_case(case, nsteps=max(60, 300 // _scale(case)))
+        nsteps = max(60, (150 if quick else 300) // _scale(case))
+        checks = check_control_case(case, nsteps=nsteps)
         out.update({f"{name}.{k}": v for k, v in checks.items()})
         groups[name], facts = _control_paths(case, sz, kernels)
         out.update({f"{name}.{k}": v for k, v in facts.items()})
@@ -383,6 +384,11 @@ def evaluate_targets(res: dict) -> dict:
 def measure(quick: bool = False, only=None, progress: bool | None = None) -> dict:
     """Run the suites (all, or the names in `only`); return one flat dict.
 
+    Besides the suites' keys: the run's conditions (python, cpus, quick,
+    loadavg_1min, numba), ``suite_seconds.<name>`` and ``suite_cpu_seconds.<name>``
+    (wall and process CPU time of each suite, its checks and set-up included)
+    and the `evaluate_targets` verdicts.
+
     `progress`: show a bar on stderr (tqdm if installed, else the project's
     bar); None (default) shows it only when stdout is a terminal.
     """
@@ -400,11 +406,14 @@ def measure(quick: bool = False, only=None, progress: bool | None = None) -> dic
     with progress_bar(sum(units.values()), enabled=show) as bar:
         for name, func in suites.items():
             bar.show(name)
+            w0, c0 = time.perf_counter(), time.process_time()
             if "progress" in inspect.signature(func).parameters:
                 out.update(func(quick, progress=bar.advance))
             else:
                 out.update(func(quick))
                 bar.advance(name)
+            out[f"suite_seconds.{name}"] = time.perf_counter() - w0
+            out[f"suite_cpu_seconds.{name}"] = time.process_time() - c0
     if "numba" not in out:
         from ..core import _kernels
         out["numba"] = bool(_kernels.NUMBA_ENABLED)
