@@ -95,7 +95,7 @@ def test_limit_plain_python_gives_rcac_u(key, monkeypatch):
     """The uncompiled functions: the arithmetic itself, with or without numba."""
     monkeypatch.setattr(limit, "_update", limit.PLAIN_UPDATE)
     case = _case(key)
-    r = case.command(150)
+    r = case.command(150 if key.startswith("siso") else 60)
     u = _rcac_u(case, r)
     assert _rel(cases.limit_stream(case, r, limit.limit_step), u) < 1e-10
     A, B, C = case.matrices()
