@@ -1,0 +1,481 @@
+"""Identify a block-structured model from one measured input/output record.
+
+`identify(u, y, structure)` runs the retrospective-cost pipeline of the library on
+measured data, each stage an object with its error on the estimation data
+(`IdentifiedModel.stages`):
+
+(a) ``linear``: the best linear approximation (BLA), an output-error model whose
+    order and input delay are chosen on a hold-out split (`bla.select_linear_order`);
+(b) ``reconstruction``: the inaccessible intermediate signal, reconstructed by
+    `InputReconstructor` (the retrospective-cost engine driving a copy of the
+    linear block from (a), G_f its Markov parameters; `reconstruction`);
+(c) ``static map``: a `PolynomialMap` fitted to the reconstructed pairs, ridge-
+    regularised, with the tail beyond the data range chosen by an amplitude hold-out
+    (`map_fit`);
+(d) ``refinement`` (``refine=True``): a joint output-error (free-run prediction-
+    error) fit of all parameters started from (a)-(c), by Levenberg-Marquardt with the
+    exact Jacobian of the sensitivity equations (`refine`, `block_structures`).
+
+Model orders and map degrees are chosen on estimation data only: the record's first
+``1 - holdout`` part fits every candidate, its last ``holdout`` part scores them by
+free-run RMS error, the smallest candidate within `MODEL_TOLERANCE` of the best wins,
+and the winner is refitted on the whole record.
+"""
+
+from __future__ import annotations
+
+import itertools
+import sys
+
+import numpy as np
+import scipy.signal as sps
+
+from ..._validation import check_int, check_real, fail
+from .bla import ORDER_TOLERANCE, fit_linear_oe, linear_orders, select_linear_order
+from .block_structures import (BLOCK_STRUCTURES, FeedbackOE, HammersteinOE, LinearBlock,
+                               LinearOE, WienerHammersteinOE, WienerOE)
+from .identified_model import IdentifiedModel, Stage
+from .map_fit import fit_map
+from .reconstruction import RECON_SAMPLES, impulse_length, reconstruct_hidden
+from .refine import refine_oe, rms
+
+__all__ = ["identify", "STRUCTURES", "DEGREES", "HOLDOUT", "MODEL_TOLERANCE", "OPTIONS"]
+
+STRUCTURES = tuple(BLOCK_STRUCTURES)
+#: Map degrees tried when `degree` is not given.
+DEGREES = (3, 5)
+#: Fraction of the record held out to choose orders and degrees.
+HOLDOUT = 0.2
+#: Parsimony of the model choice: the smallest candidate within this fraction of the best
+#: hold-out RMS is kept.
+MODEL_TOLERANCE = ORDER_TOLERANCE
+#: Highest BLA order tried.
+MAX_ORDER = 6
+#: Evaluation budgets of the candidate refinements and of the final one.
+SELECT_NFEV = 30
+FINAL_NFEV = 100
+#: Largest split enumeration of a Wiener-Hammerstein BLA (pole/zero groups).
+MAX_SPLIT_GROUPS = 10
+#: Longest transient skipped at the start of the record, as a fraction of it.
+MAX_SKIP_FRACTION = 0.05
+
+#: Options accepted by `identify` (keyword -> meaning).
+OPTIONS = {
+    "degree": "map degree (int); default: chosen among DEGREES on the hold-out",
+    "nk": "input delay of the linear part (0 or 1); default: chosen on the hold-out",
+    "holdout": "fraction of the record held out for the choices (default 0.2)",
+    "max_order": "highest linear order tried (default 6)",
+    "recon_samples": "samples of the retrospective-cost reconstruction (default 30000)",
+    "max_nfev": "evaluation budget of the final refinement (default 100)",
+    "select_nfev": "evaluation budget of each candidate refinement (default 30)",
+    "progress": "True/False: progress bar (default: only on a terminal)",
+}
+
+
+class _Progress:
+    def __init__(self, enabled, total):
+        self.bar = None
+        if enabled:
+            from ...report.progress import ProgressBar
+            self.bar = ProgressBar(total, label="identify ")
+
+    def __call__(self, text):
+        if self.bar is not None:
+            self.bar.total = max(self.bar.total, self.bar.done + 1)
+            self.bar.advance(text)
+
+    def grow(self, n):
+        if self.bar is not None:
+            self.bar.total = self.bar.done + n
+
+
+def _records(owner, u, y):
+    arrs = []
+    for name, x in (("u", u), ("y", y)):
+        try:
+            a = np.asarray(x, dtype=float)
+        except (TypeError, ValueError):
+            raise fail(owner, name, "a real array of shape (N,) or (N, l)", x) from None
+        if a.ndim == 1:
+            a = a[:, None]
+        if a.ndim != 2 or a.shape[0] < 2 or a.shape[1] < 1:
+            raise fail(owner, name, "a real array of shape (N,) or (N, l)", f"shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise fail(owner, name, "finite (no NaN or inf)", a)
+        arrs.append(a)
+    U, Y = arrs
+    if U.shape[0] != Y.shape[0]:
+        raise fail(owner, "y", f"as long as u ({U.shape[0]} samples)", f"shape {Y.shape}")
+    flat = np.flatnonzero(np.ptp(U, axis=0) <= 1e-12 * (np.abs(U).max(axis=0) + 1e-300))
+    if flat.size:
+        raise fail(owner, "u", "a persistently exciting input (it is constant)",
+                   f"a constant input column {int(flat[0])}")
+    return U, Y
+
+
+def identify(u, y, structure, *, dt=1.0, order=None, refine=True, **options) -> IdentifiedModel:
+    """Identify a model of `structure` from the measured record (u, y).
+
+    Parameters
+    ----------
+    u : array_like (N,) or (N, nu)
+        Measured input; any persistently exciting signal (filtered noise, multisines,
+        amplitude ramps). Several inputs only for ``"linear"``.
+    y : array_like (N,) or (N, ny)
+        Measured output (several only for ``"linear"``: one MISO model per output).
+    structure : {"linear", "hammerstein", "wiener", "wiener-hammerstein", "feedback"}
+        ``"linear"`` y = B/A u + c; ``"hammerstein"`` y = L(f(u)); ``"wiener"``
+        y = f(L(u)); ``"wiener-hammerstein"`` y = G2(f(G1(u))); ``"feedback"``
+        A y = B u + D f(y): linear dynamics with a static map of the output fed back
+        into its input (the Duffing / Silverbox type).
+    dt : float
+        Sampling period in seconds (for the python-control blocks and plots).
+    order : int, optional
+        Order n of the linear part (n poles); default chosen on the hold-out.
+    refine : bool
+        Run stage (d), the joint output-error refinement.
+    **options
+        See `OPTIONS` (``degree``, ``nk``, ``holdout``, ``max_order``,
+        ``recon_samples``, ``max_nfev``, ``select_nfev``, ``progress``).
+
+    Returns
+    -------
+    IdentifiedModel
+
+    Raises
+    ------
+    ValueError
+        Records of different lengths, NaN/inf, a constant input, an unknown structure
+        or option, several inputs/outputs for a nonlinear structure.
+    """
+    owner = "identify"
+    if structure not in STRUCTURES:
+        raise fail(owner, "structure", f"one of {', '.join(repr(s) for s in STRUCTURES)}",
+                   structure)
+    unknown = sorted(set(options) - set(OPTIONS))
+    if unknown:
+        raise fail(owner, unknown[0], f"a known option ({', '.join(OPTIONS)})", unknown[0])
+    U, Y = _records(owner, u, y)
+    dt = check_real(owner, "dt", dt, low=0.0, low_open=True)
+    if order is not None:
+        order = check_int(owner, "order", order, minimum=1)
+    degree = options.get("degree")
+    if degree is not None:
+        degree = check_int(owner, "degree", degree, minimum=2 if structure == "feedback" else 1)
+    nk = options.get("nk")
+    if nk is not None and nk not in (0, 1):
+        raise fail(owner, "nk", "0, 1 or None", nk)
+    holdout = check_real(owner, "holdout", options.get("holdout", HOLDOUT), low=0.05, high=0.5)
+    max_order = check_int(owner, "max_order", options.get("max_order", MAX_ORDER), minimum=1)
+    recon_samples = check_int(owner, "recon_samples", options.get("recon_samples",
+                                                                   RECON_SAMPLES), minimum=100)
+    max_nfev = check_int(owner, "max_nfev", options.get("max_nfev", FINAL_NFEV), minimum=1)
+    select_nfev = check_int(owner, "select_nfev", options.get("select_nfev", SELECT_NFEV),
+                            minimum=1)
+    show = options.get("progress")
+    if show is None:
+        show = bool(getattr(sys.stderr, "isatty", lambda: False)())
+    if structure != "linear" and (U.shape[1] != 1 or Y.shape[1] != 1):
+        raise fail(owner, "u", f"one input and one output for structure {structure!r} "
+                   "(several only for 'linear')", f"u {U.shape}, y {Y.shape}")
+    N = U.shape[0]
+    n_fit = int(round((1.0 - holdout) * N))
+    if n_fit < 20 or N - n_fit < 10:
+        raise fail(owner, "u", "a record of at least 30 samples", f"{N} samples")
+    orders = [order] if order is not None else list(range(1, max_order + 1))
+    delays = [nk] if nk is not None else [0, 1]
+    degrees = [degree] if degree is not None else list(DEGREES)
+    progress = _Progress(show, 2 * len(orders) * len(delays) + 6)
+    ctx = dict(N=N, n_fit=n_fit, orders=orders, delays=delays, degrees=degrees, order=order,
+               recon_samples=recon_samples, max_nfev=max_nfev, select_nfev=select_nfev,
+               refine=refine, progress=progress)
+    if structure == "linear":
+        return _identify_linear(U, Y, dt, ctx)
+    return _identify_nonlinear(structure, U[:, 0], Y[:, 0], dt, ctx)
+
+
+# -- (a) the linear part ---------------------------------------------------------
+def _skip(U, y, n_fit):
+    """Transient left out of the costs: the 99.9 %-energy length of a quick 2nd-order BLA."""
+    s, th, _ = fit_linear_oe(U[:n_fit], y[:n_fit], *linear_orders(2, 1), max_nfev=10)
+    (b, a), *_ = s.linear_coefficients(th)
+    return int(min(impulse_length(b, a), MAX_SKIP_FRACTION * y.size))
+
+
+def _bla(U, y, ctx, skip):
+    choice = select_linear_order(U, y, ctx["n_fit"], orders=ctx["orders"],
+                                 delays=ctx["delays"], skip=skip, progress=ctx["progress"])
+    row = next(r for r in choice.table if r["order"] == choice.order and r["nk"] == choice.nk)
+    s = LinearOE(*linear_orders(choice.order, choice.nk), nu=U.shape[1])
+    s.scale = float(np.std(y)) or 1.0
+    return choice, s, row["theta"]
+
+
+def _identify_linear(U, Y, dt, ctx):
+    parts, stages = [], []
+    for i in range(Y.shape[1]):
+        y = Y[:, i]
+        skip = _skip(U, y, ctx["n_fit"])
+        choice, s, th = _bla(U, y, ctx, skip)
+        res = refine_oe(s, th, U, y, skip=skip, max_nfev=ctx["max_nfev"])
+        ctx["progress"]("final fit")
+        parts.append((s, res.theta))
+        table = [{k: v for k, v in r.items() if k != "theta"} for r in choice.table]
+        stages.append(Stage("linear", res.rms,
+                            f"output-error model of order {choice.order}, delay {choice.nk} "
+                            f"(output {i}), chosen on the hold-out, refitted on the record",
+                            {"order": choice.order, "nk": choice.nk, "skip": skip,
+                             "orders_tried": table}))
+    summary = ", ".join(f"order {st.details['order']} (delay {st.details['nk']})"
+                        for st in stages)
+    return IdentifiedModel("linear", parts, dt, stages, summary)
+
+
+# -- (b), (c): intermediate signal and map, per structure --------------------------
+def _poly(x, n):
+    out = np.zeros(n)
+    x = np.asarray(x, dtype=float)
+    m = min(n, x.size)
+    out[:m] = x[:m]
+    return out
+
+
+def _feedback_start(U, y, ctx, s_bla, th_bla, skip):
+    n_fit = ctx["n_fit"]
+    (b, a), = s_bla.linear_coefficients(th_bla)
+    c = th_bla[-1]
+    D = b.copy()
+    D[0] = 0.0                                   # the strictly proper part of the BLA
+    # (b) the BLA's output error is D / A v, v the part of the feedback it misses
+    y_v = y[:n_fit] - s_bla.simulate(th_bla, U[:n_fit])
+    rec = reconstruct_hidden(D, a, y_v, max_samples=ctx["recon_samples"])
+    x = y[:rec.n]
+    mapfit = fit_map(x, rec.vhat, ctx["degrees"], lead=2, nuisance=2)
+    cands = []
+    for p in ctx["degrees"]:
+        fm = mapfit.maps[p]
+        c0, k1 = mapfit.nuisance[p]
+        L = max(a.size, D.size)
+        A = _poly(a, L) - k1 / fm.half * _poly(D, L)     # the map's linear part moves into A
+        e0 = c * np.sum(a) + np.sum(D) * (c0 - k1 * fm.centre / fm.half)
+        for n, nk in itertools.product(_orders(ctx, s_bla), ctx["delays"]):
+            na, nb, _ = linear_orders(n, nk)
+            st = FeedbackOE(na, nb, nk, n, fm)
+            th = np.concatenate([_poly(A[1:], na), _poly(b[nk:], nb), _poly(D[1:], n),
+                                 fm.coef, [e0]])
+            cands.append(({"order": n, "nk": nk, "degree": p, "tail": fm.tail}, st, th))
+    return rec, mapfit, cands
+
+
+def _hammerstein_start(U, y, ctx, s_bla, th_bla, skip):
+    n_fit = ctx["n_fit"]
+    (b, a), = s_bla.linear_coefficients(th_bla)
+    c = th_bla[-1]
+    rec = reconstruct_hidden(b, a, y[:n_fit] - c, max_samples=ctx["recon_samples"])
+    mapfit = fit_map(U[:rec.n, 0], rec.vhat, ctx["degrees"], lead=1, nuisance=1)
+    gain = np.sum(b) / np.sum(a)
+    cands = []
+    for p in ctx["degrees"]:
+        fm = mapfit.maps[p]
+        for n, nk in itertools.product(_orders(ctx, s_bla), ctx["delays"]):
+            blk = LinearBlock(*linear_orders(n, nk))
+            st = HammersteinOE(blk.na, blk.nb, blk.nk, fm)
+            th = np.concatenate([blk.theta_of(b, a), fm.coef, [c + gain * mapfit.nuisance[p][0]]])
+            cands.append(({"order": n, "nk": nk, "degree": p, "tail": fm.tail}, st, th))
+    return rec, mapfit, cands
+
+
+def _wiener_start(U, y, ctx, s_bla, th_bla, skip):
+    n_fit = ctx["n_fit"]
+    (b, a), = s_bla.linear_coefficients(th_bla)
+    x = sps.lfilter(b, a, U[:n_fit, 0])           # the linear block's output (computed)
+    mapfit = fit_map(x[skip:], y[skip:n_fit], ctx["degrees"], lead=1, nuisance=1)
+    cands = []
+    for p in ctx["degrees"]:
+        fm = mapfit.maps[p]
+        for n, nk in itertools.product(_orders(ctx, s_bla), ctx["delays"]):
+            blk = LinearBlock(*linear_orders(n, nk))
+            st = WienerOE(blk.na, blk.nb, blk.nk, fm)
+            th = np.concatenate([blk.theta_of(b, a), fm.coef, [mapfit.nuisance[p][0]]])
+            cands.append(({"order": n, "nk": nk, "degree": p, "tail": fm.tail}, st, th))
+    return None, mapfit, cands
+
+
+def _groups(roots):
+    """Real roots alone, complex roots with their conjugates."""
+    out, used = [], np.zeros(roots.size, dtype=bool)
+    for i, r in enumerate(roots):
+        if used[i]:
+            continue
+        used[i] = True
+        if abs(r.imag) > 1e-9 * max(1.0, abs(r)):
+            j = next((k for k in range(roots.size) if not used[k]
+                      and abs(roots[k] - np.conj(r)) < 1e-6 * max(1.0, abs(r))), None)
+            if j is not None:
+                used[j] = True
+                out.append([r, roots[j]])
+                continue
+        out.append([r])
+    return out
+
+
+def _from_roots(groups):
+    roots = [r for g in groups for r in g]
+    return np.real(np.poly(roots)) if roots else np.ones(1)
+
+
+def wh_splits(b, a):
+    """Every split of the BLA's pole and zero groups into (G1, G2), G2 with unit leading tap.
+
+    Returns a list of ((b1, a1), (b2, a2)) in powers of q^-1; G1 carries the delay and gain.
+    """
+    b = np.asarray(b, dtype=float)
+    a = np.trim_zeros(np.asarray(a, dtype=float), "b")
+    nz = np.flatnonzero(np.abs(b) > 1e-14 * max(np.abs(b).max(), 1e-300))
+    delay, lead = int(nz[0]), b[nz[0]]
+    num = np.trim_zeros(b[delay:], "b") / lead
+    pg = _groups(np.roots(a)) if a.size > 1 else []
+    zg = _groups(np.roots(num)) if num.size > 1 else []
+    groups = [("p", g) for g in pg] + [("z", g) for g in zg]
+    head, rest = groups[:MAX_SPLIT_GROUPS], groups[MAX_SPLIT_GROUPS:]
+    out = []
+    for mask in itertools.product((0, 1), repeat=len(head)):
+        g1 = [kg for kg, m in zip(head, mask) if m == 0] + rest
+        g2 = [kg for kg, m in zip(head, mask) if m == 1]
+        a1 = _from_roots([g for k, g in g1 if k == "p"])
+        a2 = _from_roots([g for k, g in g2 if k == "p"])
+        b1 = np.concatenate([np.zeros(delay), lead * _from_roots([g for k, g in g1 if k == "z"])])
+        b2 = _from_roots([g for k, g in g2 if k == "z"])
+        out.append(((b1, a1), (b2, a2)))
+    return out
+
+
+def _wh_start(U, y, ctx, s_bla, th_bla, skip):
+    n_fit = ctx["n_fit"]
+    (b, a), = s_bla.linear_coefficients(th_bla)
+    c = th_bla[-1]
+    u = U[:n_fit, 0]
+    yf = y[:n_fit]
+    p0 = min(ctx["degrees"])
+    scores = []
+    for (b1, a1), (b2, a2) in wh_splits(b, a):
+        x = sps.lfilter(b1, a1, u)
+        lo, hi = np.min(x), np.max(x)
+        if not hi > lo:
+            continue
+        from .poly_map import poly_basis
+        Phi = poly_basis(x, range(1, p0 + 1), 0.5 * (lo + hi), 0.5 * (hi - lo), "poly")
+        X = np.column_stack([sps.lfilter(b2, a2, Phi, axis=0), np.ones(n_fit)])[skip:]
+        coef = np.linalg.lstsq(X, yf[skip:], rcond=None)[0]
+        scores.append((rms(X @ coef - yf[skip:]), (b1, a1), (b2, a2)))
+    scores.sort(key=lambda t: t[0])
+    _, (b1, a1), (b2, a2) = scores[0]
+    x = sps.lfilter(b1, a1, U[:, 0])
+    rec = reconstruct_hidden(b2, a2, yf - c, max_samples=ctx["recon_samples"])
+    mapfit = fit_map(x[:rec.n], rec.vhat, ctx["degrees"], lead=1, nuisance=1)
+    blk1 = _block_for(b1, a1)
+    blk2 = _block_for(b2, a2)
+    gain2 = np.sum(b2) / np.sum(a2)
+    cands = []
+    for p in ctx["degrees"]:
+        fm = mapfit.maps[p]
+        st = WienerHammersteinOE(blk1, blk2, fm)
+        th = np.concatenate([blk1.theta_of(b1, a1), fm.coef, blk2.theta_of(b2, a2),
+                             [c + gain2 * mapfit.nuisance[p][0]]])
+        cands.append(({"order": (blk1.na, blk2.na), "nk": blk1.nk, "degree": p,
+                       "tail": fm.tail, "split_rms": scores[0][0]}, st, th))
+    rec.split_scores = [t[0] for t in scores]
+    return rec, mapfit, cands
+
+
+def _block_for(b, a):
+    a = np.trim_zeros(np.asarray(a, dtype=float), "b")
+    b = np.trim_zeros(np.asarray(b, dtype=float), "b")
+    nz = np.flatnonzero(b != 0)
+    nk = int(nz[0]) if nz.size else 0
+    return LinearBlock(a.size - 1, max(b.size - nk, 1), nk)
+
+
+def _orders(ctx, s_bla):
+    n = s_bla.block.na
+    if ctx["order"] is not None:
+        return [n]
+    return [n, n + 1]
+
+
+_STARTS = {"feedback": _feedback_start, "hammerstein": _hammerstein_start,
+           "wiener": _wiener_start, "wiener-hammerstein": _wh_start}
+
+
+def _identify_nonlinear(structure, u, y, dt, ctx):
+    N, n_fit, progress = ctx["N"], ctx["n_fit"], ctx["progress"]
+    U = u[:, None]
+    skip = _skip(U, y, n_fit)
+    scale = float(np.std(y)) or 1.0
+    # (a)
+    choice, s_bla, th_bla = _bla(U, y, ctx, skip)
+    e_bla = rms((s_bla.simulate(th_bla, U) - y)[skip:])
+    stages = [Stage("linear", e_bla, f"best linear approximation: output-error model of order "
+                    f"{choice.order}, delay {choice.nk}, chosen on the hold-out",
+                    {"order": choice.order, "nk": choice.nk, "skip": skip,
+                     "orders_tried": [{k: v for k, v in r.items() if k != "theta"}
+                                      for r in choice.table]})]
+    # (b), (c)
+    rec, mapfit, cands = _STARTS[structure](U, y, ctx, s_bla, th_bla, skip)
+    progress("reconstruction and static map")
+    if rec is not None:
+        stages.append(Stage("reconstruction", rec.z_rms,
+                            "intermediate signal reconstructed by InputReconstructor (the "
+                            "retrospective-cost engine, G_f from the linear part); rms = its "
+                            "residual", {"samples": rec.n, "target_rms": rec.target_rms,
+                                         "delay": rec.delay,
+                                         "split_scores": getattr(rec, "split_scores", None)}))
+    for _, st, _ in cands:
+        st.scale = scale
+    # score the starts (stage (c)) and, with refine, the refined candidates
+    progress.grow(len(cands) + 2)
+    rows = []
+    for label, st, th in cands:
+        e_start = rms((st.simulate(th, u) - y)[skip:])
+        row = dict(label, ntheta=st.ntheta, start_rms=e_start)
+        if ctx["refine"]:
+            res = refine_oe(st, th, u[:n_fit], y[:n_fit], skip=skip,
+                            max_nfev=ctx["select_nfev"])
+            th = res.theta
+        yh = st.simulate(th, u)
+        row["holdout_rms"] = rms(yh[n_fit:] - y[n_fit:])
+        row["fit_rms"] = rms((yh - y)[skip:n_fit])
+        rows.append((row, st, th))
+        progress(f"candidate {label}")
+    # stage (c): the start at the BLA's order and delay (all starts for Wiener-Hammerstein)
+    c_rows = [r for r in rows if r[0]["order"] == choice.order and r[0]["nk"] == choice.nk]
+    best_c = min(c_rows or rows, key=lambda r: r[0]["start_rms"])
+    stages.append(Stage("static map", best_c[0]["start_rms"],
+                        "start of the nonlinear model: the linear part with the map fitted to "
+                        "the reconstructed pairs (free-run error)",
+                        {"degree": best_c[0]["degree"], "tail": best_c[0]["tail"],
+                         "map_table": mapfit.table, "pairs_rms": mapfit.rms}))
+    finite = [r for r in rows if np.isfinite(r[0]["holdout_rms"])]
+    if not finite:
+        raise fail("identify", "y", "a record the model structure can follow (every "
+                   "candidate diverged in simulation)", structure)
+    best = min(r[0]["holdout_rms"] for r in finite)
+    ok = [r for r in finite if r[0]["holdout_rms"] <= (1 + MODEL_TOLERANCE) * best]
+    row, st, th = min(ok, key=lambda r: (r[0]["ntheta"], r[0]["holdout_rms"]))
+    table = [r[0] for r in rows]
+    if ctx["refine"]:
+        res = refine_oe(st, th, u, y, skip=skip, max_nfev=ctx["max_nfev"])
+        th = res.theta
+        stages.append(Stage("refinement", res.rms,
+                            "joint output-error refinement of all parameters (Levenberg-"
+                            "Marquardt, exact sensitivity Jacobian) on the whole record",
+                            {"nfev": res.nfev, "holdout_rms": row["holdout_rms"],
+                             "candidates": table}))
+    else:
+        stages[-1].details["candidates"] = table
+    progress("final fit")
+    summary = (f"order {row['order']} (delay {row['nk']}), map degree {row['degree']} "
+               f"({row['tail']} tail)")
+    return IdentifiedModel(structure, [(st, th)], dt, stages, summary,
+                           holdout={"chosen": row, "candidates": table, "n_fit": n_fit,
+                                    "skip": skip})

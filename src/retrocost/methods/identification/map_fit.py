@@ -1,0 +1,135 @@
+"""Static map fitted to reconstructed pairs, with a tail chosen for extrapolation.
+
+Given pairs (x_k, v_k) (x the map's argument, v the reconstructed value), the map
+is a `PolynomialMap` of degrees lead..p on the range [lo, hi] of x, fitted by ridge-
+regularised least squares (a constant, and for a feedback map the linear term, are
+fitted as nuisance columns and not kept: they belong to the offsets and the linear
+part). Two criteria on these estimation pairs only:
+
+- in-range error: K-fold cross-validation over contiguous folds (`CV_FOLDS`);
+- extrapolation error ("amplitude hold-out"): the map is fitted to the pairs whose
+  argument lies in the central `INNER` fraction of the range, with that inner
+  range as its data range, and scored on the outer pairs, for each tail
+  (`poly_map.TAILS`). The tail with the smallest extrapolation error is the one
+  used beyond the data range, for that degree.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .poly_map import TAILS, PolynomialMap, poly_basis
+from .refine import rms
+
+__all__ = ["fit_map", "MapFit", "INNER", "CV_FOLDS", "RIDGE"]
+
+#: Central fraction of the argument's range used to fit the map in the extrapolation test.
+INNER = 0.8
+#: Contiguous folds of the in-range cross-validation.
+CV_FOLDS = 5
+#: Ridge weight, relative to the mean diagonal of the normal matrix.
+RIDGE = 1e-8
+
+
+def _lstsq(B, v, ridge):
+    G = B.T @ B
+    lam = ridge * np.trace(G) / max(G.shape[0], 1)
+    return np.linalg.solve(G + lam * np.eye(G.shape[0]), B.T @ v)
+
+
+def _design(x, lead, p, centre, half, tail, nuisance):
+    B = poly_basis(x, range(lead, p + 1), centre, half, tail)
+    N = poly_basis(x, range(nuisance), centre, half, tail)
+    return np.hstack([B, N])
+
+
+@dataclass
+class MapFit:
+    """Result of `fit_map`.
+
+    Attributes
+    ----------
+    maps : dict int -> PolynomialMap
+        For each degree p, the map on the full range with its chosen tail.
+    nuisance : dict int -> ndarray
+        For each degree, the coefficients of the nuisance powers 0..nuisance-1 of the
+        scaled argument (xi = (x - centre) / half of the map).
+    table : list of dict
+        Per degree and tail: ``degree``, ``tail``, ``cv_rms``, ``extrapolation_rms``.
+    best_degree : int
+        The degree of smallest in-range cross-validation error.
+    rms : float
+        RMS residual of the best-degree map on all pairs.
+    pairs : tuple of ndarray
+        (x, v) used.
+    """
+
+    maps: dict
+    nuisance: dict
+    table: list
+    best_degree: int
+    rms: float
+    pairs: tuple = field(repr=False, default=())
+
+
+def fit_map(x, v, degrees, *, lead: int = 1, nuisance: int = 1, inner: float = INNER,
+            folds: int = CV_FOLDS, ridge: float = RIDGE, tails=TAILS) -> MapFit:
+    """Fit `PolynomialMap` candidates of each degree in `degrees` to the pairs (x, v).
+
+    Parameters
+    ----------
+    x, v : array_like (n,)
+    degrees : iterable of int
+        Highest powers p to try (each >= lead).
+    lead : int
+        Lowest power kept in the map (1; 2 for a feedback map).
+    nuisance : int
+        Powers 0..nuisance-1 fitted but not kept (1: a constant; 2: constant and linear).
+    inner, folds, ridge, tails
+        See the module constants.
+    """
+    x = np.asarray(x, dtype=float).reshape(-1)
+    v = np.asarray(v, dtype=float).reshape(-1)
+    lo, hi = float(x.min()), float(x.max())
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    ih = inner * half
+    inside = np.abs(x - centre) <= ih
+    outside = ~inside
+    table, maps, nuis = [], {}, {}
+    cv = {}
+    n = x.size
+    edges = np.linspace(0, n, folds + 1).astype(int)
+    for p in degrees:
+        # in-range cross-validation (the tail does not matter inside the range)
+        err = np.zeros(n)
+        for f in range(folds):
+            test = np.zeros(n, dtype=bool)
+            test[edges[f]:edges[f + 1]] = True
+            B = _design(x, lead, p, centre, half, "poly", nuisance)
+            c = _lstsq(B[~test], v[~test], ridge)
+            err[test] = B[test] @ c - v[test]
+        cv[p] = rms(err)
+        ext = {}
+        for tail in tails:
+            if outside.sum() >= 2 and inside.sum() > p + nuisance:
+                Bi = _design(x[inside], lead, p, centre, ih, tail, nuisance)
+                c = _lstsq(Bi, v[inside], ridge)
+                Bo = _design(x[outside], lead, p, centre, ih, tail, nuisance)
+                ext[tail] = rms(Bo @ c - v[outside])
+            else:
+                ext[tail] = np.nan
+            table.append({"degree": p, "tail": tail, "cv_rms": cv[p],
+                          "extrapolation_rms": ext[tail]})
+        finite = {t: e for t, e in ext.items() if np.isfinite(e)}
+        tail = min(finite, key=finite.get) if finite else "linear"
+        B = _design(x, lead, p, centre, half, tail, nuisance)
+        c = _lstsq(B, v, ridge)
+        nm = p - lead + 1
+        maps[p] = PolynomialMap(c[:nm], range(lead, p + 1), lo, hi, tail=tail)
+        nuis[p] = c[nm:].copy()
+    best = min(cv, key=cv.get)
+    B = _design(x, lead, best, centre, half, maps[best].tail, nuisance)
+    resid = rms(B @ _lstsq(B, v, ridge) - v)
+    return MapFit(maps, nuis, table, best, resid, (x, v))
