@@ -350,42 +350,64 @@ def wh_splits(b, a):
     return out
 
 
-def _wh_start(U, y, ctx, s_bla, th_bla, skip):
-    n_fit = ctx["n_fit"]
-    (b, a), = s_bla.linear_coefficients(th_bla)
-    c = th_bla[-1]
-    u = U[:n_fit, 0]
-    yf = y[:n_fit]
-    p0 = min(ctx["degrees"])
-    scores = []
+def _split_scores(u, y, b, a, degree, skip):
+    """(rms, (b1, a1), (b2, a2)) of every split of b / a: least squares of the map through G2."""
+    from .poly_map import poly_basis
+    out = []
     for (b1, a1), (b2, a2) in wh_splits(b, a):
         x = sps.lfilter(b1, a1, u)
         lo, hi = np.min(x), np.max(x)
         if not hi > lo:
             continue
-        from .poly_map import poly_basis
-        Phi = poly_basis(x, range(1, p0 + 1), 0.5 * (lo + hi), 0.5 * (hi - lo), "poly")
-        X = np.column_stack([sps.lfilter(b2, a2, Phi, axis=0), np.ones(n_fit)])[skip:]
-        coef = np.linalg.lstsq(X, yf[skip:], rcond=None)[0]
-        scores.append((rms(X @ coef - yf[skip:]), (b1, a1), (b2, a2)))
+        Phi = poly_basis(x, range(1, degree + 1), 0.5 * (lo + hi), 0.5 * (hi - lo), "poly")
+        X = np.column_stack([sps.lfilter(b2, a2, Phi, axis=0), np.ones(u.size)])[skip:]
+        coef = np.linalg.lstsq(X, y[skip:], rcond=None)[0]
+        out.append((rms(X @ coef - y[skip:]), (b1, a1), (b2, a2)))
+    return out
+
+
+#: Splits of the BLA refined as Wiener-Hammerstein candidates.
+WH_SPLITS_KEPT = 2
+
+
+def _wh_start(U, y, ctx, s_bla, th_bla, skip):
+    n_fit = ctx["n_fit"]
+    c = th_bla[-1]
+    u = U[:n_fit, 0]
+    yf = y[:n_fit]
+    # the BLA's poles and zeros split between G1 and G2, for the chosen BLA order and the
+    # next one (a pole of the BLA may hide under the nonlinear distortion); each split
+    # scored by the least-squares map through G2 on the fit part
+    n0, nk0 = s_bla.block.na, s_bla.block.nk
+    scores = []
+    for row in ctx.get("bla_table", []):
+        if row["nk"] == nk0 and row["order"] in (n0, n0 + 1) and row["order"] != 0:
+            sb = LinearOE(*linear_orders(row["order"], nk0))
+            (b, a), = sb.linear_coefficients(row["theta"])
+            scores += _split_scores(u, yf, b, a, min(ctx["degrees"]), skip)
+    if not scores:
+        (b, a), = s_bla.linear_coefficients(th_bla)
+        scores = _split_scores(u, yf, b, a, min(ctx["degrees"]), skip)
     scores.sort(key=lambda t: t[0])
-    _, (b1, a1), (b2, a2) = scores[0]
-    x = sps.lfilter(b1, a1, U[:, 0])
-    rec = reconstruct_hidden(b2, a2, yf - c, max_samples=ctx["recon_samples"])
-    mapfit = fit_map(x[:rec.n], rec.vhat, ctx["degrees"], lead=1, nuisance=1)
-    blk1 = _block_for(b1, a1)
-    blk2 = _block_for(b2, a2)
-    gain2 = np.sum(b2) / np.sum(a2)
-    cands = []
-    for p in ctx["degrees"]:
-        fm = mapfit.maps[p]
-        st = WienerHammersteinOE(blk1, blk2, fm)
-        th = np.concatenate([blk1.theta_of(b1, a1), fm.coef, blk2.theta_of(b2, a2),
-                             [c + gain2 * mapfit.nuisance[p][0]]])
-        cands.append(({"order": (blk1.na, blk2.na), "nk": blk1.nk, "degree": p,
-                       "tail": fm.tail, "split_rms": scores[0][0]}, st, th))
-    rec.split_scores = [t[0] for t in scores]
-    return rec, mapfit, cands
+    cands, rec0, map0 = [], None, None
+    for score, (b1, a1), (b2, a2) in scores[:WH_SPLITS_KEPT]:
+        x = sps.lfilter(b1, a1, U[:, 0])
+        rec = reconstruct_hidden(b2, a2, yf - c, max_samples=ctx["recon_samples"])
+        mapfit = fit_map(x[:rec.n], rec.vhat, ctx["degrees"], lead=1, nuisance=1)
+        if rec0 is None:
+            rec0, map0 = rec, mapfit
+        blk1 = _block_for(b1, a1)
+        blk2 = _block_for(b2, a2)
+        gain2 = np.sum(b2) / np.sum(a2)
+        for p in ctx["degrees"]:
+            fm = mapfit.maps[p]
+            st = WienerHammersteinOE(blk1, blk2, fm)
+            th = np.concatenate([blk1.theta_of(b1, a1), fm.coef, blk2.theta_of(b2, a2),
+                                 [c + gain2 * mapfit.nuisance[p][0]]])
+            cands.append(({"order": (blk1.na, blk2.na), "nk": blk1.nk, "degree": p,
+                           "tail": fm.tail, "split_rms": score}, st, th))
+    rec0.split_scores = [t[0] for t in scores]
+    return rec0, map0, cands
 
 
 def _block_for(b, a):
@@ -394,6 +416,31 @@ def _block_for(b, a):
     nz = np.flatnonzero(b != 0)
     nk = int(nz[0]) if nz.size else 0
     return LinearBlock(a.size - 1, max(b.size - nk, 1), nk)
+
+
+#: Scalings of the map tried when a start diverges or is worse than the linear part alone.
+MAP_SHRINK = (1.0, 0.5, 0.25, 0.1, 0.0)
+
+
+def _shrink_map(st, th, u, y, skip):
+    """The start with its map scaled by the best of `MAP_SHRINK` (free-run error on u, y).
+
+    A map from rough reconstructed pairs can make a feedback loop (or a map's tail)
+    diverge in simulation; with factor 0 the start is the linear part alone, so the
+    start is never worse than stage (a) on this record.
+    """
+    sl = st.slices["coef"]
+    best, best_e = th, np.inf
+    for alpha in MAP_SHRINK:
+        t = th.copy()
+        t[sl] = alpha * th[sl]
+        with np.errstate(over="ignore", invalid="ignore"):
+            e = rms((st.simulate(t, u) - y)[skip:])
+        if np.isfinite(e) and e < best_e:
+            best, best_e = t, e
+        if alpha == 1.0 and np.isfinite(e):
+            break                      # the start as fitted simulates: keep it
+    return best
 
 
 def _orders(ctx, s_bla):
@@ -421,6 +468,7 @@ def _identify_nonlinear(structure, u, y, dt, ctx):
                      "orders_tried": [{k: v for k, v in r.items() if k != "theta"}
                                       for r in choice.table]})]
     # (b), (c)
+    ctx["bla_table"] = choice.table
     rec, mapfit, cands = _STARTS[structure](U, y, ctx, s_bla, th_bla, skip)
     progress("reconstruction and static map")
     if rec is not None:
@@ -432,6 +480,8 @@ def _identify_nonlinear(structure, u, y, dt, ctx):
                                          "split_scores": getattr(rec, "split_scores", None)}))
     for _, st, _ in cands:
         st.scale = scale
+    cands = [(label, st, _shrink_map(st, th, u[:n_fit], y[:n_fit], skip))
+             for label, st, th in cands]
     # score the starts (stage (c)) and, with refine, the refined candidates
     progress.grow(len(cands) + 2)
     rows = []
