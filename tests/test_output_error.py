@@ -57,3 +57,41 @@ def test_gain_with_limits_and_bad_input():
         output_error_fit(mr, y, w, theta0=[0.0, 1.0])
     with pytest.raises(ValueError, match="`y`"):
         output_error_fit(mr, np.full_like(y, np.nan), w)
+
+
+def _fd_jacobian(mr, w, theta, n, h=1e-6):
+    """Central differences of whole simulations: the independent reference."""
+    cols = []
+    for i in range(theta.size):
+        e = np.zeros(theta.size)
+        e[i] = h * max(1.0, abs(theta[i]))
+        cols.append((mr.predict(w, theta + e, nsteps=n) - mr.predict(w, theta - e, nsteps=n))
+                    .reshape(-1) / (2 * e[i]))
+    return np.column_stack(cols)
+
+
+def test_exact_jacobian_of_a_linear_subsystem_matches_finite_differences():
+    from retrocost.methods.identification.output_error import output_error_jacobian
+    case = systems.smd_chain_maxwell()
+    w = np.random.default_rng(3).standard_normal((300, 1))
+    mr = rc.ModelRefinement(case.model, 4, structure="iir", order=2, **case.indices)
+    theta = np.array([0.3, -0.1, 0.2, -0.05, 0.1])[:mr.ntheta]
+    J = output_error_jacobian(mr, w, theta)
+    Jfd = _fd_jacobian(mr, w, theta, 300)
+    ny = mr.predict(w, theta).shape[1]
+    assert J.shape == Jfd.shape == (300 * ny, mr.ntheta)
+    # an affine closed loop: the difference quotients are exact up to rounding
+    np.testing.assert_allclose(J, Jfd, rtol=1e-6, atol=1e-8 * np.abs(Jfd).max())
+
+
+def test_exact_jacobian_of_a_parameter_matches_finite_differences():
+    from retrocost.methods.identification.output_error import output_error_jacobian
+    rng = np.random.default_rng(4)
+    w = 1.0 + 0.5 * rng.standard_normal((200, 1))
+    mr = rc.ModelRefinement(systems.sdof_compliance(), structure="parameter")
+    theta = np.array([0.7])
+    J = output_error_jacobian(mr, w, theta)
+    Jfd = _fd_jacobian(mr, w, theta, 200)
+    # the model copy's linearization is itself by central differences (no analytic
+    # jacobians given): agreement to the differencing error
+    np.testing.assert_allclose(J, Jfd, rtol=1e-5, atol=1e-7 * np.abs(Jfd).max())
