@@ -4,7 +4,7 @@ The engine (`retrocost.core`) is one adaptive subsystem tuned by a retrospective
 cost; every method is a thin layer on it (DESIGN.md). Public names live here.
 """
 
-from . import core, systems
+from . import core, datasets, systems
 from .core import AdaptiveSubsystem, TargetFilter, markov_parameters
 from .methods.control import (RCAC, AdaptivePID, FixedPID, RCACAugmentation, TwoStepRCAC,
                               tune_pid_ise)
@@ -25,6 +25,7 @@ from .methods.identification import (HammersteinResult, LinearBlockRCO, StaticMa
                                      SymmetrySearch, WienerResult, bai_hammerstein,
                                      identify_hammerstein, identify_wiener, pem_wiener,
                                      symmetry_search)
+from .methods.identification import IdentifiedModel, PolynomialMap, Stage, identify
 
 __version__ = "0.1.0"
 
@@ -54,4 +55,6 @@ __all__ = [
     "identify_hammerstein", "identify_wiener", "HammersteinResult", "WienerResult",
     "LinearBlockRCO", "StaticMap", "SymmetrySearch", "symmetry_search", "bai_hammerstein",
     "pem_wiener",
+    # measured data: identification pipeline and shipped records
+    "identify", "IdentifiedModel", "Stage", "PolynomialMap", "datasets",
 ]

@@ -10,6 +10,9 @@ from .linear_block import LinearBlockRCO, LinearBlockResult
 from .static_map import StaticMap
 from .symmetry import SymmetryResult, SymmetrySearch, symmetry_index, symmetry_search
 from .wiener import WienerResult, identify_wiener
+from .identified_model import IdentifiedModel, Stage
+from .identify import identify
+from .poly_map import PolynomialMap
 
 __all__ = ["ModelRefinement", "ModelRefinementResult", "LinearOutputMap", "output_error_fit",
            "OutputErrorResult", "SubsystemRegressor", "SubsystemStructure",
@@ -17,4 +20,5 @@ __all__ = ["ModelRefinement", "ModelRefinementResult", "LinearOutputMap", "outpu
            "identify_hammerstein", "HammersteinResult", "reconstruct_intermediate",
            "identify_wiener", "WienerResult", "LinearBlockRCO", "LinearBlockResult",
            "StaticMap", "symmetry_index", "symmetry_search", "SymmetrySearch",
-           "SymmetryResult", "bai_hammerstein", "pem_wiener", "BlockModel"]
+           "SymmetryResult", "bai_hammerstein", "pem_wiener", "BlockModel", "identify",
+           "IdentifiedModel", "Stage", "PolynomialMap"]

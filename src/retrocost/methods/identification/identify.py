@@ -65,7 +65,7 @@ OPTIONS = {
     "nk": "input delay of the linear part (0 or 1); default: chosen on the hold-out",
     "holdout": "fraction of the record held out for the choices (default 0.2)",
     "max_order": "highest linear order tried (default 6)",
-    "recon_samples": "samples of the retrospective-cost reconstruction (default 30000)",
+    "recon_samples": "samples of the retrospective-cost reconstruction (default 20000)",
     "max_nfev": "evaluation budget of the final refinement (default 100)",
     "select_nfev": "evaluation budget of each candidate refinement (default 30)",
     "progress": "True/False: progress bar (default: only on a terminal)",
@@ -454,6 +454,35 @@ _STARTS = {"feedback": _feedback_start, "hammerstein": _hammerstein_start,
            "wiener": _wiener_start, "wiener-hammerstein": _wh_start}
 
 
+def _label(row):
+    return {k: row[k] for k in ("order", "nk", "degree", "tail")}
+
+
+def _score(cand, u, y, n_fit, skip, ctx):
+    """Refine a candidate on the fit part (with ``refine``); score it on the hold-out."""
+    label, st, th = cand
+    e_start = rms((st.simulate(th, u) - y)[skip:])
+    row = dict(label, ntheta=st.ntheta, start_rms=e_start)
+    if ctx["refine"]:
+        th = refine_oe(st, th, u[:n_fit], y[:n_fit], skip=skip,
+                       max_nfev=ctx["select_nfev"]).theta
+    yh = st.simulate(th, u)
+    row["holdout_rms"] = rms(yh[n_fit:] - y[n_fit:])
+    row["fit_rms"] = rms((yh - y)[skip:n_fit])
+    return row, st, th
+
+
+def _choose(rows, structure):
+    """The fewest parameters within MODEL_TOLERANCE of the best hold-out score."""
+    finite = [r for r in rows if np.isfinite(r[0]["holdout_rms"])]
+    if not finite:
+        raise fail("identify", "y", "a record the model structure can follow (every "
+                   "candidate diverged in simulation)", structure)
+    best = min(r[0]["holdout_rms"] for r in finite)
+    ok = [r for r in finite if r[0]["holdout_rms"] <= (1 + MODEL_TOLERANCE) * best]
+    return min(ok, key=lambda r: (r[0]["ntheta"], r[0]["holdout_rms"]))
+
+
 def _identify_nonlinear(structure, u, y, dt, ctx):
     N, n_fit, progress = ctx["N"], ctx["n_fit"], ctx["progress"]
     U = u[:, None]
@@ -483,20 +512,20 @@ def _identify_nonlinear(structure, u, y, dt, ctx):
     cands = [(label, st, _shrink_map(st, th, u[:n_fit], y[:n_fit], skip))
              for label, st, th in cands]
     # score the starts (stage (c)) and, with refine, the refined candidates
-    progress.grow(len(cands) + 2)
-    rows = []
-    for label, st, th in cands:
-        e_start = rms((st.simulate(th, u) - y)[skip:])
-        row = dict(label, ntheta=st.ntheta, start_rms=e_start)
-        if ctx["refine"]:
-            res = refine_oe(st, th, u[:n_fit], y[:n_fit], skip=skip,
-                            max_nfev=ctx["select_nfev"])
-            th = res.theta
-        yh = st.simulate(th, u)
-        row["holdout_rms"] = rms(yh[n_fit:] - y[n_fit:])
-        row["fit_rms"] = rms((yh - y)[skip:n_fit])
-        rows.append((row, st, th))
-        progress(f"candidate {label}")
+    # the map stage's own choice of degree first, over the orders and delays; then the
+    # other degrees at the best order and delay (estimation data: hold-out scores)
+    p_c = mapfit.best_degree
+    first = [c for c in cands if c[0]["degree"] == p_c] or cands
+    progress.grow(len(first) + len(ctx["degrees"]) + 1)
+    rows = [_score(c, u, y, n_fit, skip, ctx) for c in first]
+    for r in rows:
+        progress(f"candidate {_label(r[0])}")
+    lead = _choose(rows, structure)
+    more = [c for c in cands if c[0]["degree"] != p_c and c[0]["order"] == lead[0]["order"]
+            and c[0]["nk"] == lead[0]["nk"]]
+    for c in more:
+        rows.append(_score(c, u, y, n_fit, skip, ctx))
+        progress(f"candidate {_label(rows[-1][0])}")
     # stage (c): the start at the BLA's order and delay (all starts for Wiener-Hammerstein)
     c_rows = [r for r in rows if r[0]["order"] == choice.order and r[0]["nk"] == choice.nk]
     best_c = min(c_rows or rows, key=lambda r: r[0]["start_rms"])
@@ -505,13 +534,7 @@ def _identify_nonlinear(structure, u, y, dt, ctx):
                         "the reconstructed pairs (free-run error)",
                         {"degree": best_c[0]["degree"], "tail": best_c[0]["tail"],
                          "map_table": mapfit.table, "pairs_rms": mapfit.rms}))
-    finite = [r for r in rows if np.isfinite(r[0]["holdout_rms"])]
-    if not finite:
-        raise fail("identify", "y", "a record the model structure can follow (every "
-                   "candidate diverged in simulation)", structure)
-    best = min(r[0]["holdout_rms"] for r in finite)
-    ok = [r for r in finite if r[0]["holdout_rms"] <= (1 + MODEL_TOLERANCE) * best]
-    row, st, th = min(ok, key=lambda r: (r[0]["ntheta"], r[0]["holdout_rms"]))
+    row, st, th = _choose(rows, structure)
     table = [r[0] for r in rows]
     if ctx["refine"]:
         res = refine_oe(st, th, u, y, skip=skip, max_nfev=ctx["max_nfev"])
