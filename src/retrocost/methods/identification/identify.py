@@ -438,8 +438,6 @@ def _shrink_map(st, th, u, y, skip):
             e = rms((st.simulate(t, u) - y)[skip:])
         if np.isfinite(e) and e < best_e:
             best, best_e = t, e
-        if alpha == 1.0 and np.isfinite(e):
-            break                      # the start as fitted simulates: keep it
     return best
 
 
