@@ -1,0 +1,106 @@
+"""Block structures: exact sensitivity Jacobians against finite differences; the maps."""
+
+import numpy as np
+import pytest
+
+from retrocost.methods.identification.block_structures import (FeedbackOE, HammersteinOE,
+                                                               LinearBlock, LinearOE,
+                                                               WienerHammersteinOE, WienerOE)
+from retrocost.methods.identification.poly_map import TAILS, PolynomialMap
+
+
+def _fd(S, th, U, h=1e-6):
+    cols = []
+    for i in range(th.size):
+        e = np.zeros(th.size)
+        e[i] = h * max(1.0, abs(th[i]))
+        cols.append((S.simulate(th + e, U) - S.simulate(th - e, U)) / (2 * e[i]))
+    return np.column_stack(cols)
+
+
+def _cases(tail):
+    fm = PolynomialMap(np.zeros(3), [1, 2, 3], -1.5, 1.5, tail=tail)
+    fb = PolynomialMap(np.zeros(2), [2, 3], -1.0, 1.0, tail=tail)
+    lin = [-1.2, 0.5, 0.3, 0.2]
+    return [
+        (LinearOE(2, 2, 1, nu=2), np.r_[-1.2, 0.5, 0.3, 0.2, 0.1, -0.4, 0.05], 2),
+        (HammersteinOE(2, 2, 1, fm), np.r_[lin, 1, 0.2, -0.3, 0.1], 1),
+        (WienerOE(2, 2, 1, fm), np.r_[lin, 1, 0.2, -0.3, 0.1], 1),
+        (WienerHammersteinOE(LinearBlock(1, 1, 1), LinearBlock(2, 2, 0), fm),
+         np.r_[-0.5, 1.0, 1, 0.2, -0.3, -1.2, 0.5, 0.3, 0.2, 0.1], 1),
+        (FeedbackOE(2, 3, 0, 2, fb), np.r_[-1.2, 0.5, 0.3, 0.2, 0.1, 0.2, 0.05, 0.1, -0.3, 0.02],
+         1),
+    ]
+
+
+@pytest.mark.parametrize("tail", TAILS)
+def test_sensitivity_jacobians_are_exact(tail):
+    rng = np.random.default_rng(0)
+    u = 2.0 * rng.standard_normal(400)       # the map's argument leaves its range: tails used
+    for S, th, nu in _cases(tail):
+        U = np.column_stack([u, u ** 2]) if nu == 2 else u
+        y, J = S.simulate(th, U, sens=True)
+        np.testing.assert_allclose(y, S.simulate(th, U))
+        Jfd = _fd(S, th, U)
+        # central differences are accurate to ~1e-9 relative here; the sensitivities are exact
+        assert np.abs(J - Jfd).max() <= 1e-6 * np.abs(Jfd).max(), type(S).__name__
+
+
+def test_feedback_recursion_by_hand():
+    fb = PolynomialMap([0.0, -0.5], [2, 3], -1.0, 1.0, tail="poly")
+    S = FeedbackOE(2, 2, 1, 1, fb)
+    th = np.r_[-1.2, 0.5, 0.3, 0.2, 1.0, 0.0, -0.5, 0.01]
+    u = np.random.default_rng(1).standard_normal(200)
+    y = np.zeros(200)
+    for k in range(200):
+        acc = 0.01
+        for i, a in ((1, -1.2), (2, 0.5)):
+            if k >= i:
+                acc -= a * y[k - i]
+        for j, b in ((1, 0.3), (2, 0.2)):
+            if k >= j:
+                acc += b * u[k - j]
+        if k >= 1:
+            acc += -0.5 * y[k - 1] ** 3
+        y[k] = acc
+    np.testing.assert_allclose(S.simulate(th, u), y, rtol=1e-12, atol=1e-14)
+
+
+def test_a_diverging_feedback_run_stops_with_nan():
+    fb = PolynomialMap([0.0, 5.0], [2, 3], -1.0, 1.0)
+    S = FeedbackOE(1, 1, 1, 1, fb)
+    y = S.simulate(np.r_[-0.9, 1.0, 1.0, 0.0, 5.0, 0.0], 3.0 * np.ones(300))
+    assert np.isnan(y[-1]) and np.isfinite(y[0])
+
+
+def test_initial_state_reproduces_a_continued_run():
+    fm = PolynomialMap([1.0, 0.2, -0.3], [1, 2, 3], -2, 2)
+    S = HammersteinOE(2, 2, 1, fm)
+    th = np.r_[-1.2, 0.5, 0.3, 0.2, 1.0, 0.2, -0.3, 0.1]
+    u = np.random.default_rng(2).standard_normal(300)
+    import scipy.signal as sps
+    (b, a), = S.linear_coefficients(th)
+    v = fm(u)
+    _, zf = sps.lfilter(b, a, v[:100], zi=np.zeros(S.nstate))
+    np.testing.assert_allclose(S.simulate(th, u[100:], zf), S.simulate(th, u)[100:], atol=1e-12)
+
+
+@pytest.mark.parametrize("tail", TAILS)
+def test_poly_map_tails_and_derivative(tail):
+    fm = PolynomialMap([0.5, -0.2, 1.0], [1, 2, 3], -1.0, 3.0, tail=tail)
+    x = np.linspace(-4.0, 8.0, 301)
+    f = fm(x)
+    inside = (x >= -1.0) & (x <= 3.0)
+    xi = (x - 1.0) / 2.0
+    np.testing.assert_allclose(f[inside], (0.5 * xi - 0.2 * xi ** 2 + xi ** 3)[inside])
+    h = 1e-6
+    np.testing.assert_allclose(fm.derivative(x[::7] + 1e-3), (fm(x[::7] + 1e-3 + h)
+                               - fm(x[::7] + 1e-3 - h)) / (2 * h), rtol=1e-6, atol=1e-6)
+    assert np.all(np.isfinite(f))
+    # continuous at the ends of the data range
+    for end in (-1.0, 3.0):
+        assert abs(fm(end + 1e-9) - fm(end - 1e-9)) < 1e-7
+    if tail == "constant":
+        assert fm(100.0) == pytest.approx(fm(3.0))
+    if tail == "linear":
+        assert fm(5.0) - fm(4.0) == pytest.approx(fm.derivative(3.0))

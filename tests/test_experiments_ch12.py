@@ -1,0 +1,32 @@
+"""Chapter XII (measured data) experiments, quick forms: checks and the protocol."""
+
+import pytest
+
+from retrocost.experiments import Context, get
+from retrocost.experiments.checks import evaluate_checks
+from retrocost.experiments.runner import check_metrics
+
+NAMES = ["real-silverbox-linear", "real-silverbox-feedback", "real-silverbox-wiener-hammerstein"]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_quick_form_meets_its_checks(name):
+    out = get(name)(Context(quick=True))
+    m = check_metrics(name, out.metrics)
+    for key in ("test_rms_mV_arrow_full", "test_rms_mV_no_extrapolation", "fit_seconds",
+                "stage_linear_mV"):
+        assert key in m
+    results = evaluate_checks(name, out.checks, m)
+    assert out.checks and all(r["passed"] for r in results), results
+    assert {"test_error", "stages", "model"} <= set(out.figures)
+    # extrapolating over the end of the arrow is harder than staying inside the data
+    assert m["test_rms_mV_arrow_full"] >= m["test_rms_mV_no_extrapolation"]
+
+
+def test_feedback_beats_the_linear_model_by_far():
+    lin = get("real-silverbox-linear")(Context(quick=True)).metrics
+    fb = get("real-silverbox-feedback")(Context(quick=True)).metrics
+    assert fb["test_rms_mV_arrow_full"] < 0.1 * lin["test_rms_mV_arrow_full"]
+    # every stage of the pipeline bought accuracy on the estimation data
+    assert fb["stage_static_map_mV"] < fb["stage_linear_mV"]
+    assert fb["stage_refinement_mV"] < fb["stage_static_map_mV"]
