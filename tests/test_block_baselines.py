@@ -55,3 +55,18 @@ def test_bad_input():
         rc.pem_wiener([(np.ones(10), np.ones(9))], na=2, nb=2)
     with pytest.raises(ValueError, match="`nb`"):
         rc.bai_hammerstein([(np.ones(10), np.ones(10))], na=2, nb=0)
+
+
+def test_pem_wiener_end_knots_are_regularised(rng):
+    """A knot only a few samples reach stays near the straight continuation of the map."""
+    G = block_mp()
+    S = WienerSystem(G, lambda v: np.tanh(0.3 * v))
+    u = 2.0 * rng.standard_normal(3000)
+    u[rng.integers(0, 3000, 5)] = 9.0            # five samples drive the top knots
+    y = S.simulate(u) + 0.02 * rng.standard_normal(u.size)
+    raw = rc.pem_wiener([(u, y)], na=2, nb=2, m=25, smoothing=0.0)
+    reg = rc.pem_wiener([(u, y)], na=2, nb=2, m=25)
+    jumps = [np.abs(np.diff(mdl.static_map.values, 2)[-3:]).max() for mdl in (raw, reg)]
+    assert jumps[1] < jumps[0]
+    with pytest.raises(ValueError, match="`smoothing`"):
+        rc.pem_wiener([(u, y)], na=2, nb=2, smoothing=-1.0)

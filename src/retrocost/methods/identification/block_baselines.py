@@ -13,7 +13,10 @@
   an output-error Lhat = B/A and a piecewise-linear What, minimizing the sum
   of squared output errors with `scipy.optimize.least_squares` (analytic
   Jacobian, unstable iterates rejected), started from the best linear
-  output-error model.
+  output-error model. The knot values carry the slope-jump penalty of
+  `StaticMap.fit` (zero on straight lines): an end knot that only a few
+  samples reach is held near the straight continuation of its neighbours
+  instead of being fitted to them alone.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import scipy.optimize as spo
 import scipy.signal as sps
 
 from ..._validation import check_int, fail
-from .static_map import StaticMap, hat_basis, pwl_eval
+from .static_map import StaticMap, _slope_jumps, hat_basis, pwl_eval
 
 __all__ = ["bai_hammerstein", "pem_wiener", "BlockModel"]
 
@@ -147,7 +150,8 @@ def _shift(x, i):
     return out
 
 
-def pem_wiener(segments, *, na: int, nb: int, m: int = 25, max_nfev: int = 100) -> BlockModel:
+def pem_wiener(segments, *, na: int, nb: int, m: int = 25, max_nfev: int = 100,
+               smoothing: float = 1e-4) -> BlockModel:
     """Prediction-error fit of a Wiener model with scipy (`least_squares`).
 
     The model is vhat = (B / A) u, B = sum_{j=1}^{nb} b_j q^-j,
@@ -166,11 +170,16 @@ def pem_wiener(segments, *, na: int, nb: int, m: int = 25, max_nfev: int = 100) 
         Knots of What, uniform over 1.1 times the range of stage 1's vhat.
     max_nfev : int
         Function-evaluation budget of each stage.
+    smoothing : float
+        Weight of the penalty on the slope changes at the knots, relative to the
+        mean number of samples per knot (as in `StaticMap.fit`); 0 leaves the
+        knot values unregularised.
 
     Returns
     -------
     BlockModel
-        ``info`` holds both stages' cost, the evaluations and scipy's status.
+        ``info`` holds both stages' output-error cost (``cost``: the data term of stage 2,
+        ``penalty``: its smoothing term), the evaluations and scipy's status.
     """
     owner = "pem_wiener"
     segs = _segments(owner, segments)
@@ -229,12 +238,26 @@ def pem_wiener(segments, *, na: int, nb: int, m: int = 25, max_nfev: int = 100) 
         slope = _pwl_slope(v, knots, p[nl:])
         return np.hstack([slope[:, None] * sens(p, vs), hat_basis(v, knots)])
 
+    smoothing = float(smoothing)
+    if not (np.isfinite(smoothing) and smoothing >= 0):
+        raise fail(owner, "smoothing", "a finite number >= 0", smoothing)
+    Dk = _slope_jumps(knots) * np.sqrt(smoothing * max(yall.size / m, 1.0))
+    Dz = np.hstack([np.zeros((Dk.shape[0], nl)), Dk])
+
+    def res2r(p):
+        return np.concatenate([res2(p), Dk @ p[nl:]])
+
+    def jac2r(p):
+        return np.vstack([jac2(p), Dz])
+
     q0 = np.concatenate([r1.x[:nl], knots + r1.x[-1]])
-    r2 = spo.least_squares(res2, q0, jac=jac2, method="lm", max_nfev=max_nfev)
+    r2 = spo.least_squares(res2r, q0, jac=jac2r, method="lm", max_nfev=max_nfev)
     _, a, b = simulate(r2.x)
     n = max(a.size, b.size)
     a = np.concatenate([a, np.zeros(n - a.size)])
     b = np.concatenate([b, np.zeros(n - b.size)])
-    info = {"cost_linear": float(r1.cost), "cost": float(r2.cost), "nfev": int(r2.nfev),
+    data_cost = 0.5 * float(np.sum(res2(r2.x) ** 2))
+    info = {"cost_linear": float(r1.cost), "cost": data_cost,
+            "penalty": float(r2.cost) - data_cost, "nfev": int(r2.nfev),
             "status": int(r2.status)}
     return BlockModel("wiener", b, a, StaticMap(knots, r2.x[nl:]), info)
