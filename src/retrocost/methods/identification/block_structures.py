@@ -219,10 +219,8 @@ class LinearOE(_Structure):
         return y, J
 
 
-class HammersteinOE(_Structure):
-    """y = B(q) / A(q) f(u) + c, f a `PolynomialMap` of degrees 1..p on the input range."""
-
-    name = "hammerstein"
+class _BlockAndMap(_Structure):
+    """One linear block and one map (Hammerstein, Wiener): theta = [a, b, coef, c]."""
 
     def __init__(self, na, nb, nk, fmap: PolynomialMap):
         self.block = LinearBlock(na, nb, nk, "identify")
@@ -238,6 +236,12 @@ class HammersteinOE(_Structure):
 
     def static_map(self, theta):
         return self.fmap.with_coef(self.part(theta, "coef"))
+
+
+class HammersteinOE(_BlockAndMap):
+    """y = B(q) / A(q) f(u) + c, f a `PolynomialMap` of degrees 1..p on the input range."""
+
+    name = "hammerstein"
 
     def simulate(self, theta, U, state=None, sens=False):
         u = self._check_u(U)
@@ -254,25 +258,10 @@ class HammersteinOE(_Structure):
         return y, J
 
 
-class WienerOE(_Structure):
+class WienerOE(_BlockAndMap):
     """y = f(B(q) / A(q) u) + c, f a `PolynomialMap` of degrees 1..p on the range of x."""
 
     name = "wiener"
-
-    def __init__(self, na, nb, nk, fmap: PolynomialMap):
-        self.block = LinearBlock(na, nb, nk, "identify")
-        self.fmap = fmap
-        super().__init__()
-        self.nstate = self.block.nstate
-
-    def _layout(self):
-        return [("lin", self.block.npar), ("coef", self.fmap.coef.size), ("c", 1)]
-
-    def _blocks(self):
-        return [("lin", self.block)]
-
-    def static_map(self, theta):
-        return self.fmap.with_coef(self.part(theta, "coef"))
 
     def simulate(self, theta, U, state=None, sens=False):
         u = self._check_u(U)

@@ -274,15 +274,9 @@ def _hammerstein_start(U, y, ctx, s_bla, th_bla, skip):
     rec = reconstruct_hidden(b, a, y[:n_fit] - c, max_samples=ctx["recon_samples"])
     mapfit = fit_map(U[:rec.n, 0], rec.vhat, ctx["degrees"], lead=1, nuisance=1)
     gain = np.sum(b) / np.sum(a)
-    cands = []
-    for p in ctx["degrees"]:
-        fm = mapfit.maps[p]
-        for n, nk in itertools.product(_orders(ctx, s_bla), ctx["delays"]):
-            blk = LinearBlock(*linear_orders(n, nk))
-            st = HammersteinOE(blk.na, blk.nb, blk.nk, fm)
-            th = np.concatenate([blk.theta_of(b, a), fm.coef, [c + gain * mapfit.nuisance[p][0]]])
-            cands.append(({"order": n, "nk": nk, "degree": p, "tail": fm.tail}, st, th))
-    return rec, mapfit, cands
+    # the map's constant passes through L into the output offset
+    return rec, mapfit, _block_and_map_candidates(HammersteinOE, ctx, s_bla, b, a, mapfit,
+                                                  lambda c0: c + gain * c0)
 
 
 def _wiener_start(U, y, ctx, s_bla, th_bla, skip):
@@ -290,15 +284,21 @@ def _wiener_start(U, y, ctx, s_bla, th_bla, skip):
     (b, a), = s_bla.linear_coefficients(th_bla)
     x = sps.lfilter(b, a, U[:n_fit, 0])           # the linear block's output (computed)
     mapfit = fit_map(x[skip:], y[skip:n_fit], ctx["degrees"], lead=1, nuisance=1)
+    return None, mapfit, _block_and_map_candidates(WienerOE, ctx, s_bla, b, a, mapfit,
+                                                   lambda c0: c0)
+
+
+def _block_and_map_candidates(cls, ctx, s_bla, b, a, mapfit, offset):
+    """Starts of a one-block-one-map structure for every degree, order and delay."""
     cands = []
     for p in ctx["degrees"]:
         fm = mapfit.maps[p]
         for n, nk in itertools.product(_orders(ctx, s_bla), ctx["delays"]):
             blk = LinearBlock(*linear_orders(n, nk))
-            st = WienerOE(blk.na, blk.nb, blk.nk, fm)
-            th = np.concatenate([blk.theta_of(b, a), fm.coef, [mapfit.nuisance[p][0]]])
+            st = cls(blk.na, blk.nb, blk.nk, fm)
+            th = np.concatenate([blk.theta_of(b, a), fm.coef, [offset(mapfit.nuisance[p][0])]])
             cands.append(({"order": n, "nk": nk, "degree": p, "tail": fm.tail}, st, th))
-    return None, mapfit, cands
+    return cands
 
 
 def _groups(roots):
