@@ -26,8 +26,9 @@ ENCODER_FULL_MV, ENCODER_NOEXT_MV = 1.406, 0.316
 ENCODER_SOURCE = ("published benchmark result (deep state-space encoder with 4 states, "
                   "Beintema, Toth & Schoukens, L4DC 2021)")
 LINEAR_FULL_MV, LINEAR_NOEXT_MV = 14.0, 6.6
-LINEAR_SOURCE = ("published benchmark result (best linear model on the Silverbox, about "
-                 "14 mV / 6.6 mV; Wigren & Schoukens, ECC 2013 benchmark series)")
+LINEAR_SOURCE = ("published benchmark result (the best linear model on the Silverbox test "
+                 "arrow, about 14 mV / 6.6 mV: the linear baseline of the benchmark's "
+                 "literature)")
 #: The pipeline's time budget on this record (the library's own criterion).
 FIT_SECONDS_MAX = 120.0
 #: Quick form: the first two multisine blocks of the estimation split (about 17300 samples).

@@ -250,7 +250,8 @@ def _feedback_start(U, y, ctx, s_bla, th_bla, skip):
     y_v = y[:n_fit] - s_bla.simulate(th_bla, U[:n_fit])
     rec = reconstruct_hidden(D, a, y_v, max_samples=ctx["recon_samples"])
     x = y[:rec.n]
-    mapfit = fit_map(x, rec.vhat, ctx["degrees"], lead=2, nuisance=2)
+    mapfit = fit_map(x, rec.vhat, ctx["degrees"], lead=2, nuisance=2,
+                     lo=np.min(y[skip:n_fit]), hi=np.max(y[skip:n_fit]))
     cands = []
     for p in ctx["degrees"]:
         fm = mapfit.maps[p]
@@ -272,7 +273,8 @@ def _hammerstein_start(U, y, ctx, s_bla, th_bla, skip):
     (b, a), = s_bla.linear_coefficients(th_bla)
     c = th_bla[-1]
     rec = reconstruct_hidden(b, a, y[:n_fit] - c, max_samples=ctx["recon_samples"])
-    mapfit = fit_map(U[:rec.n, 0], rec.vhat, ctx["degrees"], lead=1, nuisance=1)
+    mapfit = fit_map(U[:rec.n, 0], rec.vhat, ctx["degrees"], lead=1, nuisance=1,
+                     lo=np.min(U[:n_fit, 0]), hi=np.max(U[:n_fit, 0]))
     gain = np.sum(b) / np.sum(a)
     # the map's constant passes through L into the output offset
     return rec, mapfit, _block_and_map_candidates(HammersteinOE, ctx, s_bla, b, a, mapfit,
@@ -393,7 +395,8 @@ def _wh_start(U, y, ctx, s_bla, th_bla, skip):
     for score, (b1, a1), (b2, a2) in scores[:WH_SPLITS_KEPT]:
         x = sps.lfilter(b1, a1, U[:, 0])
         rec = reconstruct_hidden(b2, a2, yf - c, max_samples=ctx["recon_samples"])
-        mapfit = fit_map(x[:rec.n], rec.vhat, ctx["degrees"], lead=1, nuisance=1)
+        mapfit = fit_map(x[:rec.n], rec.vhat, ctx["degrees"], lead=1, nuisance=1,
+                         lo=np.min(x[skip:n_fit]), hi=np.max(x[skip:n_fit]))
         if rec0 is None:
             rec0, map0 = rec, mapfit
         blk1 = _block_for(b1, a1)

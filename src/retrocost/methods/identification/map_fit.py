@@ -75,7 +75,8 @@ class MapFit:
 
 
 def fit_map(x, v, degrees, *, lead: int = 1, nuisance: int = 1, inner: float = INNER,
-            folds: int = CV_FOLDS, ridge: float = RIDGE, tails=TAILS) -> MapFit:
+            folds: int = CV_FOLDS, ridge: float = RIDGE, tails=TAILS, lo=None,
+            hi=None) -> MapFit:
     """Fit `PolynomialMap` candidates of each degree in `degrees` to the pairs (x, v).
 
     Parameters
@@ -89,11 +90,15 @@ def fit_map(x, v, degrees, *, lead: int = 1, nuisance: int = 1, inner: float = I
         Powers 0..nuisance-1 fitted but not kept (1: a constant; 2: constant and linear).
     inner, folds, ridge, tails
         See the module constants.
+    lo, hi : float, optional
+        Data range of the returned maps (default: the range of x). Give the range of the
+        argument over the whole estimation record when the pairs cover only part of it;
+        the extrapolation test always uses the pairs' own range.
     """
     x = np.asarray(x, dtype=float).reshape(-1)
     v = np.asarray(v, dtype=float).reshape(-1)
-    lo, hi = float(x.min()), float(x.max())
-    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    lo_p, hi_p = float(x.min()), float(x.max())
+    centre, half = 0.5 * (lo_p + hi_p), 0.5 * (hi_p - lo_p)
     ih = inner * half
     inside = np.abs(x - centre) <= ih
     outside = ~inside
@@ -124,12 +129,16 @@ def fit_map(x, v, degrees, *, lead: int = 1, nuisance: int = 1, inner: float = I
                           "extrapolation_rms": ext[tail]})
         finite = {t: e for t, e in ext.items() if np.isfinite(e)}
         tail = min(finite, key=finite.get) if finite else "linear"
-        B = _design(x, lead, p, centre, half, tail, nuisance)
+        lo_m = lo_p if lo is None else min(float(lo), lo_p)
+        hi_m = hi_p if hi is None else max(float(hi), hi_p)
+        cm, hm = 0.5 * (lo_m + hi_m), 0.5 * (hi_m - lo_m)
+        B = _design(x, lead, p, cm, hm, tail, nuisance)
         c = _lstsq(B, v, ridge)
         nm = p - lead + 1
-        maps[p] = PolynomialMap(c[:nm], range(lead, p + 1), lo, hi, tail=tail)
+        maps[p] = PolynomialMap(c[:nm], range(lead, p + 1), lo_m, hi_m, tail=tail)
         nuis[p] = c[nm:].copy()
     best = min(cv, key=cv.get)
-    B = _design(x, lead, best, centre, half, maps[best].tail, nuisance)
+    mb = maps[best]
+    B = _design(x, lead, best, mb.centre, mb.half, mb.tail, nuisance)
     resid = rms(B @ _lstsq(B, v, ridge) - v)
     return MapFit(maps, nuis, table, best, resid, (x, v))
