@@ -237,3 +237,30 @@ def test_refine_false_stops_at_the_start():
     m = rc.identify(u, y, "hammerstein", refine=False, progress=False, degree=3)
     assert [s.name for s in m.stages] == ["linear", "reconstruction", "static map"]
     assert m.stages[-1].rms < 0.5 * m.stages[0].rms
+
+
+def _tanks(u, x0=(4.0, 5.0), dt=4.0):
+    """Two cascaded tanks with square-root outflows and overflow at 10 (RK-free Euler)."""
+    x = np.array(x0, dtype=float)
+    y = np.zeros(u.size)
+    for k in range(u.size):
+        for _ in range(4):
+            r1, r2 = np.sqrt(max(x[0], 0.0)), np.sqrt(max(x[1], 0.0))
+            x = np.minimum(x + dt / 4 * np.array([-0.05 * r1 + 0.1 * u[k],
+                                                   0.05 * r1 - 0.05 * r2]), 10.0)
+        y[k] = x[1]
+    return y
+
+
+@pytest.mark.parametrize("structure", ["wiener", "hammerstein", "feedback",
+                                       "wiener-hammerstein"])
+def test_any_structure_on_a_process_with_saturation_is_no_worse_than_the_bla(structure):
+    """A short record (1024 samples) that starts in motion, of a system none of the
+    structures describes exactly: every stage runs, and the final model is at least as
+    good as the best linear approximation on the estimation data."""
+    rng = np.random.default_rng(0)
+    u = np.clip(4 + 2 * np.repeat(rng.standard_normal(64), 16), 0, 10)
+    y = _tanks(u) + 0.02 * rng.standard_normal(u.size)
+    m = rc.identify(u, y, structure, dt=4.0, progress=False)
+    assert m.stages[-1].rms <= m.stages[0].rms
+    assert np.all(np.isfinite(m.simulate(u)))

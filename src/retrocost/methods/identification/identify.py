@@ -264,7 +264,9 @@ def _feedback_start(U, y, ctx, s_bla, th_bla, skip):
             st = FeedbackOE(na, nb, nk, n, fm)
             th = np.concatenate([_poly(A[1:], na), _poly(b[nk:], nb), _poly(D[1:], n),
                                  fm.coef, [e0]])
-            cands.append(({"order": n, "nk": nk, "degree": p, "tail": fm.tail}, st, th))
+            base = np.concatenate([_poly(a[1:], na), _poly(b[nk:], nb), _poly(D[1:], n),
+                                   np.zeros(fm.coef.size), [c * np.sum(a)]])   # the BLA
+            cands.append(({"order": n, "nk": nk, "degree": p, "tail": fm.tail}, st, th, base))
     return rec, mapfit, cands
 
 
@@ -278,7 +280,7 @@ def _hammerstein_start(U, y, ctx, s_bla, th_bla, skip):
     gain = np.sum(b) / np.sum(a)
     # the map's constant passes through L into the output offset
     return rec, mapfit, _block_and_map_candidates(HammersteinOE, ctx, s_bla, b, a, mapfit,
-                                                  lambda c0: c + gain * c0)
+                                                  lambda c0: c + gain * c0, c, gain)
 
 
 def _wiener_start(U, y, ctx, s_bla, th_bla, skip):
@@ -287,19 +289,33 @@ def _wiener_start(U, y, ctx, s_bla, th_bla, skip):
     x = sps.lfilter(b, a, U[:n_fit, 0])           # the linear block's output (computed)
     mapfit = fit_map(x[skip:], y[skip:n_fit], ctx["degrees"], lead=1, nuisance=1)
     return None, mapfit, _block_and_map_candidates(WienerOE, ctx, s_bla, b, a, mapfit,
-                                                   lambda c0: c0)
+                                                   lambda c0: c0, th_bla[-1], 1.0)
 
 
-def _block_and_map_candidates(cls, ctx, s_bla, b, a, mapfit, offset):
-    """Starts of a one-block-one-map structure for every degree, order and delay."""
+def _identity_map(fm):
+    """Coefficients of f(x) = x - centre in the map's basis (degree 1 first)."""
+    coef = np.zeros(fm.coef.size)
+    coef[0] = fm.half
+    return coef
+
+
+def _block_and_map_candidates(cls, ctx, s_bla, b, a, mapfit, offset, c_bla, gain):
+    """Starts of a one-block-one-map structure for every degree, order and delay.
+
+    `offset(c0)` is the output offset for a map constant c0. Each start carries its base:
+    the same structure with the identity map, i.e. the BLA (`c_bla` its offset, `gain` the
+    gain from the map's output to y: 1 for Wiener, L(1) for Hammerstein).
+    """
     cands = []
     for p in ctx["degrees"]:
         fm = mapfit.maps[p]
         for n, nk in itertools.product(_orders(ctx, s_bla), ctx["delays"]):
             blk = LinearBlock(*linear_orders(n, nk))
             st = cls(blk.na, blk.nb, blk.nk, fm)
-            th = np.concatenate([blk.theta_of(b, a), fm.coef, [offset(mapfit.nuisance[p][0])]])
-            cands.append(({"order": n, "nk": nk, "degree": p, "tail": fm.tail}, st, th))
+            lin = blk.theta_of(b, a)
+            th = np.concatenate([lin, fm.coef, [offset(mapfit.nuisance[p][0])]])
+            base = np.concatenate([lin, _identity_map(fm), [c_bla + gain * fm.centre]])
+            cands.append(({"order": n, "nk": nk, "degree": p, "tail": fm.tail}, st, th, base))
     return cands
 
 
@@ -407,8 +423,10 @@ def _wh_start(U, y, ctx, s_bla, th_bla, skip):
             st = WienerHammersteinOE(blk1, blk2, fm)
             th = np.concatenate([blk1.theta_of(b1, a1), fm.coef, blk2.theta_of(b2, a2),
                                  [c + gain2 * mapfit.nuisance[p][0]]])
+            base = np.concatenate([blk1.theta_of(b1, a1), _identity_map(fm),
+                                   blk2.theta_of(b2, a2), [c + gain2 * fm.centre]])
             cands.append(({"order": (blk1.na, blk2.na), "nk": blk1.nk, "degree": p,
-                           "tail": fm.tail, "split_rms": score}, st, th))
+                           "tail": fm.tail, "split_rms": score}, st, th, base))
     rec0.split_scores = [t[0] for t in scores]
     return rec0, map0, cands
 
@@ -425,18 +443,17 @@ def _block_for(b, a):
 MAP_SHRINK = (1.0, 0.5, 0.25, 0.1, 0.0)
 
 
-def _shrink_map(st, th, u, y, skip):
-    """The start with its map scaled by the best of `MAP_SHRINK` (free-run error on u, y).
+def _shrink_map(st, th, base, u, y, skip):
+    """base + alpha (th - base) for the best alpha of `MAP_SHRINK` (free-run error on u, y).
 
-    A map from rough reconstructed pairs can make a feedback loop (or a map's tail)
-    diverge in simulation; with factor 0 the start is the linear part alone, so the
+    `base` is the same structure with the linear part of the BLA and an identity (or, in
+    feedback, zero) map: the BLA itself. A map from rough reconstructed pairs can make a
+    feedback loop (or a map's tail) diverge in simulation; alpha = 0 is the BLA, so the
     start is never worse than stage (a) on this record.
     """
-    sl = st.slices["coef"]
-    best, best_e = th, np.inf
+    best, best_e = base, np.inf
     for alpha in MAP_SHRINK:
-        t = th.copy()
-        t[sl] = alpha * th[sl]
+        t = base + alpha * (th - base)
         with np.errstate(over="ignore", invalid="ignore"):
             e = rms((st.simulate(t, u) - y)[skip:])
         if np.isfinite(e) and e < best_e:
@@ -508,10 +525,10 @@ def _identify_nonlinear(structure, u, y, dt, ctx):
                             "residual", {"samples": rec.n, "target_rms": rec.target_rms,
                                          "delay": rec.delay,
                                          "split_scores": getattr(rec, "split_scores", None)}))
-    for _, st, _ in cands:
-        st.scale = scale
-    cands = [(label, st, _shrink_map(st, th, u[:n_fit], y[:n_fit], skip))
-             for label, st, th in cands]
+    for cand in cands:
+        cand[1].scale = scale
+    cands = [(label, st, _shrink_map(st, th, base, u[:n_fit], y[:n_fit], skip))
+             for label, st, th, base in cands]
     # score the starts (stage (c)) and, with refine, the refined candidates
     # the map stage's own choice of degree first, over the orders and delays; then the
     # other degrees at the best order and delay (estimation data: hold-out scores)
