@@ -58,6 +58,9 @@ _LAZY = {
     "identify_wiener": ".methods.identification",
     "HammersteinResult": ".methods.identification", "WienerResult": ".methods.identification",
     "LinearBlockRCO": ".methods.identification", "StaticMap": ".methods.identification",
+    # measured data: identification pipeline and shipped records
+    "identify": ".methods.identification", "IdentifiedModel": ".methods.identification",
+    "Stage": ".methods.identification", "PolynomialMap": ".methods.identification",
     "SymmetrySearch": ".methods.identification",
     "symmetry_search": ".methods.identification",
     "bai_hammerstein": ".methods.identification", "pem_wiener": ".methods.identification",
@@ -89,6 +92,8 @@ __all__ = [
     "identify_hammerstein", "identify_wiener", "HammersteinResult", "WienerResult",
     "LinearBlockRCO", "StaticMap", "SymmetrySearch", "symmetry_search", "bai_hammerstein",
     "pem_wiener",
+    # measured data: identification pipeline and shipped records
+    "identify", "IdentifiedModel", "Stage", "PolynomialMap", "datasets",
 ]
 
 
