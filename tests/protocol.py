@@ -9,9 +9,12 @@ Usage in a test module::
     })
 
 Each case is checked for: reset == fresh object; pickle and deepcopy continue
-bit-identically; get_state/set_state round trip; clone; step() does not mutate
-its inputs and returns a copy; NaN input raises ValueError and leaves the state
-unchanged; an informative repr. Streams need >= 20 samples.
+bit-identically; get_state/set_state round trip; a rejected set_state (missing
+key, NaN) changes nothing; the packed state vector (state_vector /
+set_state_vector into a fresh object continues bit-identically; a wrong length
+or NaN is rejected and changes nothing); clone; step() does not mutate its
+inputs and returns a copy; NaN input raises ValueError and leaves the state
+unchanged; an informative one-line repr. Streams need >= 20 samples.
 """
 
 from __future__ import annotations
@@ -66,6 +69,75 @@ def check_state_round_trip(make, stream):
     np.testing.assert_array_equal(_run(a, s[8:]), first)
 
 
+def check_set_state_rejects(make, stream):
+    """A state with a missing key or a NaN is refused, and nothing changes."""
+    s = stream()
+    a = make()
+    _run(a, s[:8])
+    saved = a.get_state()
+    before = a.state_vector()
+    if not saved:
+        return
+    missing = dict(saved)
+    missing.pop(next(iter(missing)))
+    with pytest.raises(ValueError):
+        a.set_state(missing)
+    np.testing.assert_array_equal(a.state_vector(), before)
+    path = _first_float_array(saved)
+    if path is not None:
+        bad = copy.deepcopy(saved)
+        leaf = bad
+        for key in path[:-1]:
+            leaf = leaf[key]
+        leaf[path[-1]] = np.full_like(leaf[path[-1]], np.nan)
+        with pytest.raises(ValueError, match="finite"):
+            a.set_state(bad)
+        np.testing.assert_array_equal(a.state_vector(), before)
+    a.set_state(saved)
+    np.testing.assert_array_equal(a.state_vector(), before)
+
+
+def _first_float_array(state, path=()):
+    for k, v in state.items():
+        if isinstance(v, dict):
+            found = _first_float_array(v, path + (k,))
+            if found is not None:
+                return found
+        elif isinstance(v, np.ndarray) and v.dtype.kind == "f" and v.size:
+            return path + (k,)
+    return None
+
+
+def check_state_vector(make, stream):
+    """set_state_vector(a.state_vector()) on a fresh object: both continue bit-identically."""
+    s = stream()
+    a = make()
+    _run(a, s[:10])
+    v = a.state_vector()
+    assert v.dtype == np.float64 and v.shape == (a.state_size,)
+    b = make()
+    assert b.state_size == a.state_size
+    b.set_state_vector(v)
+    np.testing.assert_array_equal(b.state_vector(), v)
+    v[...] = 1e9                               # a copy: changing it changes neither object
+    np.testing.assert_array_equal(_run(a, s[10:]), _run(b, s[10:]))
+    np.testing.assert_array_equal(a.state_vector(), b.state_vector())
+
+
+def check_state_vector_rejects(make, stream):
+    """Wrong length, NaN or a string: an error, and the state is unchanged."""
+    a = make()
+    _run(a, stream()[:6])
+    before = a.state_vector()
+    bads = [np.append(before, 0.0), "x"]
+    if before.size:
+        bads.append(np.full_like(before, np.nan))
+    for bad in bads:
+        with pytest.raises((ValueError, TypeError)):
+            a.set_state_vector(bad)
+        np.testing.assert_array_equal(a.state_vector(), before)
+
+
 def check_clone(make, stream):
     s = stream()
     a = make()
@@ -100,10 +172,13 @@ def check_nan_leaves_state(make, stream):
 
 
 def check_repr(make, stream):
-    assert type(make()).__name__ in repr(make())
+    text = repr(make())
+    assert type(make()).__name__ in text
+    assert "\n" not in text and len(text) < 400, text
 
 
-CHECKS = [check_reset, check_pickle, check_state_round_trip, check_clone,
+CHECKS = [check_reset, check_pickle, check_state_round_trip, check_set_state_rejects,
+          check_state_vector, check_state_vector_rejects, check_clone,
           check_inputs_not_mutated, check_nan_leaves_state, check_repr]
 
 

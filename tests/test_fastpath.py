@@ -8,7 +8,6 @@ contract, far below any physical meaning and far above what differs in
 practice (the runs here agree bit for bit on this machine).
 """
 
-import copy
 
 import control as ct
 import numpy as np
@@ -46,7 +45,10 @@ def _compare_simulate(G, make, r, **kw):
     for f in ("y", "z", "u", "u_applied", "x", "theta"):
         assert_same(getattr(fast, f), getattr(slow, f), f)
     assert_same_state(c2.get_state(), c1.get_state())
-    assert c1.k == c2.k == len(r) and c1.lam_k == c2.lam_k
+    # the plant arithmetic (NumPy products vs the kernel's loops) differs in the last
+    # bits, so lam_k (a ratio of traces) agrees to rounding, not always bit for bit
+    assert c1.k == c2.k == len(r)
+    assert abs(c1.lam_k - c2.lam_k) <= TOL
     return c1, c2
 
 
@@ -136,7 +138,7 @@ def test_fused_dense_step_equals_the_generic_engine_path(rng):
     kw = dict(Ru=0.1, lam=0.97, forgetting="bounded", trace_max=30.0)
     fused = rc.AdaptiveSubsystem(DenseRegressor(2, 2, 2, 2, 1, True), Nf, **kw)
     generic = rc.AdaptiveSubsystem(_Wrapped(DenseRegressor(2, 2, 2, 2, 1, True)), Nf, **kw)
-    assert fused._dense and not generic._dense
+    assert fused._compiled and not generic._compiled
     assert not engine_kernel_ready(generic)
     for _ in range(60):
         z = rng.standard_normal(2)
@@ -149,15 +151,18 @@ def test_fused_dense_step_equals_the_generic_engine_path(rng):
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_a_diverging_loop_raises_the_streaming_error():
-    """An unstable loop: both paths raise the same ValueError at the same sample."""
+    """An unstable loop: both paths raise the same DivergenceError at the same step."""
     G = ct.ss([[1.5]], [[1.0]], [[1.0]], 0, dt=True)
     errors, ks = [], []
     for fast in (False, None):
         ctl = rc.RCAC(1, [-1.0], Rtheta=1e6)       # wrong sign: the loop diverges
-        with pytest.raises(ValueError, match="finite") as exc:
+        with pytest.raises(rc.errors.DivergenceError, match="output u") as exc:
             rc.simulate(G, ctl, np.ones(5000), fast=fast)
-        errors.append(str(exc.value).split(";")[0])
-        ks.append(ctl.k)
+        errors.append(str(exc.value))
+        ks.append(exc.value.step)
+        assert ctl.k == exc.value.step                # the diverging step is not counted
+        with pytest.raises(rc.errors.DivergenceError, match=f"at step {ks[-1]}"):
+            ctl.step(0.0)                             # and it stays diverged
     assert errors[0] == errors[1]
     assert ks[0] == ks[1] and ks[0] < 5000
 
@@ -245,27 +250,16 @@ def test_numba_flag_follows_the_environment():
             assert _kernels.NUMBA_ENABLED
 
 
-def test_the_original_kernel_signatures_still_work(rng):
-    """engine_step and rls_rows_update (kept for callers of the foundation API)."""
+def test_rls_rows_update_is_the_exact_rls_step(rng):
+    """rls_rows_update (used by AdaptivePID, TwoStepRCAC, model refinement): one block step."""
     from retrocost.core import _kernels as K
-    ctl = rc.RCAC(2, rng.standard_normal((2, 2, 2)), Ru=0.1, lam=0.97)
-    other = copy.deepcopy(ctl)
-    for _ in range(20):
-        z = rng.standard_normal(2)
-        ctl.step(z)
-        phi = other.regressor.advance(other.u, z, z)
-        K.engine_step(other.theta, other.P, other._Phi_hist, other._ua_hist, other.Phi,
-                      other.u.copy(), other._Nf, other._Sz, other._Su, z, phi, other._S,
-                      other._lam, True, other.Phi_f, other.u_f, other.zhat, other._X, other._t,
-                      other.u)
-    np.testing.assert_array_equal(ctl.theta, other.theta)
-    np.testing.assert_array_equal(ctl.P, other.P)
     theta, P = np.zeros(3), np.eye(3)
     X, t = rng.standard_normal((2, 3)), rng.standard_normal(2)
     K.rls_rows_update(theta, P, X, t, 0.9)
     H = 0.9 * np.eye(3) + X.T @ X                  # information after one update
     np.testing.assert_allclose(P, np.linalg.inv(H), rtol=1e-12)
     np.testing.assert_allclose(theta, np.linalg.solve(H, X.T @ t), rtol=1e-12)
+    assert np.array_equal(P, P.T)
 
 
 def test_corrected_model_with_a_regressor_signal_uses_the_loop(rng):

@@ -36,8 +36,11 @@ def test_step_rejects_wrong_shape_and_keeps_state():
     ctl = rc.RCAC(2, np.ones((1, 2, 2)))
     ctl.step([0.1, 0.2])
     saved = ctl.get_state()
-    for bad in ([1.0, 2.0, 3.0], [[1.0, 2.0], [3.0, 4.0]], "x"):
+    for bad in ([1.0, 2.0, 3.0], [[1.0, 2.0], [3.0, 4.0]]):
         with pytest.raises(ValueError, match="`z`"):
+            ctl.step(bad)
+    for bad in ("x", [True, False], [1j, 0.0]):
+        with pytest.raises(TypeError, match="`z`"):
             ctl.step(bad)
     with pytest.raises(ValueError, match="`u_applied`"):
         ctl.step([0.1, 0.2], u_applied=[np.inf, 0.0])

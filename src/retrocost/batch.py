@@ -23,7 +23,8 @@ import numpy as np
 
 from ._validation import check_int, fail
 from .core import _kernels
-from .core._fastpath import ENGINE_STATE, REGRESSOR_STATE, as_c, engine_kernel_ready
+from .core._fastpath import (absent, as_c, engine_kernel_ready, engine_structure,
+                             warn_windup_batch)
 from .core.lti import as_discrete_ss
 from .plotting import new_figure
 from .results import SimulationResult
@@ -247,67 +248,39 @@ def _fresh(obj):
     return c
 
 
-def _engine_structure(sub):
-    reg = sub.regressor
-    return (type(reg), reg.nc, reg.lu, reg.ly, reg.lz, reg.k0, reg.integrator,
-            sub._Nf.shape, sub.ltheta, sub._S.tobytes())
-
-
-def _engine_stacks(subs, nruns):
-    """Per-run state and (shared or per-run) constants of reset engines, for the kernel.
-
-    `subs` has 1 entry (shared by all runs) or nruns entries.
-    """
-    def state(get):
-        a = np.stack([get(s) for s in subs])
-        return np.ascontiguousarray(np.repeat(a, nruns, axis=0) if len(subs) == 1 else a)
-    st = {n: state(lambda s, n=n: getattr(s.regressor, n)) for n in REGRESSOR_STATE}
-    st.update({n: state(lambda s, n=n: getattr(s, n)) for n in ENGINE_STATE})
-    rz = max(s._Sz.shape[0] for s in subs)
-    ru = max(s._Su.shape[0] for s in subs)
-    lz, lu = subs[0].lz, subs[0].lu
-    Sz = np.zeros((len(subs), rz, lz))
-    Su = np.zeros((len(subs), ru, lu))
-    for i, s in enumerate(subs):   # zero rows are exact no-ops of the RLS update
-        Sz[i, :s._Sz.shape[0]] = s._Sz
-        Su[i, :s._Su.shape[0]] = s._Su
-    const = dict(Nf=as_c(np.stack([s._Nf for s in subs])), Sz=Sz, Su=Su,
-                 S=np.ascontiguousarray(subs[0]._S),
-                 lam=np.array([float(s._lam) for s in subs]),
-                 trace_max=np.array([float(s._trace_max) for s in subs]),
-                 hold=np.array([int(s.hold) for s in subs], dtype=np.int64))
-    reg = subs[0].regressor
-    return st, const, int(reg.k0), bool(reg.integrator)
-
-
 def _run_kernel_batch(nruns, nsteps, plant, signals, limits, subs, rec_names, workers,
                       x0, ua0):
-    """Call closed_loop_batch over `workers` threads; return records and final state."""
+    """Call closed_loop_batch over `workers` threads; return records and final state.
+
+    `subs` are reset engines of one structure (`engine_structure`), 1 shared
+    by all runs or one per run; each run gets its own copy of the packed buffer.
+    """
     A, B, C, Bw = plant
     W, V, R = signals
-    st, const, k0, integrator = _engine_stacks(subs, nruns)
-    n, m, p, lt = A.shape[1], B.shape[2], C.shape[1], st["theta"].shape[1]
+    mem = np.stack([s._mem for s in subs])
+    mem = np.ascontiguousarray(np.repeat(mem, nruns, axis=0) if len(subs) == 1 else mem)
+    sub = subs[0]
+    lay = sub._lay
+    n, m, p, lt = A.shape[1], B.shape[2], C.shape[1], sub.ltheta
     x = np.ascontiguousarray(np.broadcast_to(x0, (nruns, n)), dtype=float).copy()
     ua_prev = np.ascontiguousarray(np.broadcast_to(ua0, (nruns, m)), dtype=float).copy()
     lo, hi = limits if limits is not None else (np.zeros((1, m)), np.zeros((1, m)))
-    k = np.zeros(nruns, dtype=np.int64)
-    lam_k = np.ones(nruns)
     done = np.zeros(nruns, dtype=np.int64)
+    status = np.zeros(nruns, dtype=np.int64)
 
     def rec(name, width):
         shape = (nruns, nsteps, width) if name in rec_names else (1, 0, width)
         return np.full(shape, np.nan)
     recs = {"x": rec("x", n), "y": rec("y", p), "z": rec("z", p), "u": rec("u", m),
             "u_applied": rec("u_applied", m), "theta": rec("theta", lt)}
+    no_yr, no_cr = absent(1, 0, sub.ly), absent(1, 0, n)
+    no_dr, no_phi = absent(1, 0, Bw.shape[2]), absent(1, 0, sub.regressor.lphi)
 
     def call(b0, b1):
         _kernels.closed_loop_batch(
-            b0, b1, A, B, C, Bw, W, V, R, x, lo, hi, limits is not None, ua_prev, False,
-            st["uh"], st["yh"], st["g"], st["phi"], k0, integrator,
-            *(st[nm] for nm in ENGINE_STATE),
-            const["Nf"], const["Sz"], const["Su"], const["S"], const["lam"],
-            const["trace_max"], const["hold"], k, lam_k,
-            recs["x"], recs["y"], recs["z"], recs["u"], recs["u_applied"], recs["theta"], done)
+            b0, b1, A, B, C, Bw, W, V, R, no_yr, no_cr, no_dr, x, lo, hi, limits is not None,
+            ua_prev, False, mem, lay, recs["x"], recs["y"], recs["z"], recs["u"],
+            recs["u_applied"], recs["theta"], no_phi, done, status)
 
     if workers == 1:
         call(0, nruns)
@@ -315,8 +288,12 @@ def _run_kernel_batch(nruns, nsteps, plant, signals, limits, subs, rec_names, wo
         bounds = np.linspace(0, nruns, workers + 1).astype(int)
         with ThreadPoolExecutor(workers) as pool:
             list(pool.map(lambda i: call(bounds[i], bounds[i + 1]), range(workers)))
+    warn_windup_batch(sub, mem)
     out = {nm: (recs[nm] if nm in rec_names else None) for nm in recs}
-    return out, done, st["theta"], st["P"], x
+    L = sub._layout
+    theta = np.array([L.view(row, "theta") for row in mem])
+    P = np.array([L.view(row, "P") for row in mem])
+    return out, done, theta, P, x
 
 
 # -- closed loops -------------------------------------------------------------
@@ -433,7 +410,7 @@ def simulate_batch(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_li
     rec_names = _record(owner, record, _SIGNALS_SIM)
     members = [_fresh(c) for c in (ctls if ctls is not None else [controller])]
     use_kernel = (all(engine_kernel_ready(c) for c in members)
-                  and len({_engine_structure(c) for c in members}) == 1
+                  and len({engine_structure(c) for c in members}) == 1
                   and (members[0].lz, members[0].lu, members[0].ly) == (p, m, p))
     time = np.arange(nsteps) * sss[0].dt
 
@@ -556,7 +533,7 @@ def run_batch(estimator, y, w=None, *, nruns=None, workers=None,
     rec_names = _record(owner, record, _SIGNALS_CM)
     fresh = [_fresh(e) for e in members]
     use_kernel = (all(e.kernel_ready() for e in fresh)
-                  and len({_engine_structure(e.subsystem) for e in fresh}) == 1
+                  and len({engine_structure(e.subsystem) for e in fresh}) == 1
                   and len({e._limits is None for e in fresh}) == 1)
     time = np.arange(nsteps, dtype=float)
 

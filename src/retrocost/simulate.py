@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._validation import fail
-from .core._fastpath import as_c, engine_kernel_ready, run_engine_loop
+from .core._fastpath import as_c, engine_kernel_ready, engine_stop, run_engine_loop
 from .core.lti import as_discrete_ss
 from .results import SimulationResult
 
@@ -196,8 +196,9 @@ def _simulate_kernel(ss, controller, R, x, W, Bw, V, limits) -> SimulationResult
     lo, hi = (np.zeros(m), np.zeros(m)) if limits is None else (as_c(limits[0]), as_c(limits[1]))
     x = as_c(x).copy()
     ua_prev = np.zeros(m)
-    done, rec = run_engine_loop(controller, A, B, C, Bw_k, W_k, V_k, as_c(R), x, lo, hi,
-                                limits is not None, ua_prev, False)
+    done, status, rec = run_engine_loop(controller, A, B, C, Bw_k, W_k, V_k, as_c(R), x, lo,
+                                        hi, limits is not None, ua_prev, False)
+    engine_stop(controller, status)
     if done < nsteps:
         # a non-finite z or u: let the streaming step raise its own error
         y = C @ x + (V[done] if V is not None else 0.0)

@@ -5,16 +5,30 @@ with ``numba.njit(cache=True, nogil=True)``; without it (or with
 ``RETROCOST_DISABLE_NUMBA=1``) the same functions run as plain Python on NumPy
 arrays. Tests compare the two paths (tests/test_kernels_fallback.py).
 
-- per step: `dense_phi` (regressor), `engine_update` (filter, exact RLS,
-  output), `dense_engine_step` (both, for one streaming `step()` call);
-- whole run: `closed_loop_run`, a linear plant (or model copy) in closed loop
-  with the dense-regressor engine, used by `simulate` and `CorrectedModel.run`;
-- batch: `closed_loop_batch`, many independent runs (one thread's share).
+The engine works on its packed state (`AdaptiveSubsystem`, docs/performance.md):
+one float64 array ``mem`` holding the state (theta, P, histories, numerators,
+regressor arrays, counters), then the constants (forgetting, weights) and the
+work arrays, and one int64 array ``lay`` saying where each piece is (the
+``I_*`` indices below) followed by the structure map S. Every kernel takes
+(mem, lay, signals), so one streaming step is one compiled call and a whole run
+or a batch passes the same buffers.
 
-The kernels work in place on preallocated arrays and never allocate state of
-their own, so a class can hold the arrays, pickle them and hand them back.
-Each is compiled for one signature (float64 C arrays, int64, bool): callers
-pass empty arrays for absent signals instead of None.
+- per step: `engine_step_z` (y = z, the applied output is the engine's own),
+  `engine_step` (explicit y and applied output), `engine_update_phi` (phi from a
+  Python regressor), `signals_status` (the input check alone);
+- whole run: `closed_loop_run`, a linear plant (or model copy) in closed loop
+  with the engine, used by `simulate`, `CorrectedModel.run` and
+  `InputReconstructor.run`;
+- batch: `closed_loop_batch`, many independent runs (one thread's share).
+- building blocks: `rls_rows_update` (exact RLS on unit-weight rows, also used
+  by AdaptivePID, TwoStepRCAC and the fit of model refinement), `dense_phi`,
+  `filter_history`, `structured_regressor`, `all_finite`.
+
+Status codes returned by the step kernels: 0 done; 1, 2, 3 when z, y or the
+applied output is not finite or exceeds `DIVERGENCE_BOUND` (nothing changed);
+4, 5, 6 when the engine's own output u, theta or P became non-finite or
+exceeded the bound (the step was not counted; the state is not restorable);
+7 done, and trace(P) crossed the covariance-windup limit at this step.
 """
 
 from __future__ import annotations
@@ -23,9 +37,12 @@ import os
 
 import numpy as np
 
-__all__ = ["NUMBA_ENABLED", "jit", "all_finite", "rls_rows_update", "filter_history",
-           "structured_regressor", "engine_update", "engine_step", "dense_phi",
-           "dense_engine_step", "closed_loop_run", "closed_loop_batch"]
+from ..errors import DIVERGENCE_BOUND
+
+__all__ = ["NUMBA_ENABLED", "jit", "all_finite", "all_bounded", "rls_rows_update",
+           "filter_history", "structured_regressor", "dense_phi", "engine_step_z",
+           "engine_step", "engine_update_phi", "signals_status", "closed_loop_run",
+           "closed_loop_batch"]
 
 
 def _numba_wanted() -> bool:
@@ -50,6 +67,40 @@ def jit(func):
     return func
 
 
+def jit_inline(func):
+    """`jit`, inlined into its compiled callers (numba IR inlining)."""
+    if NUMBA_ENABLED:
+        return _numba.njit(cache=True, nogil=True, inline="always")(func)
+    return func
+
+
+# -- the integer layout `lay` (indices) --------------------------------------------
+# sizes
+I_LT, I_LU, I_LZ, I_LY, I_NF, I_NSTATE = range(6)
+# offsets into mem of the state: theta (lt), P (lt, lt), Phi (lu, lt), u (lu),
+# Phi_f (lz, lt), u_f (lz), zhat (lz), Phi_hist (nf, lu, lt), ua_hist (nf, lu),
+# Nf (nf, lz, lu), k (1), lam_k (1)
+I_THETA, I_P, I_PHI, I_U, I_PHIF, I_UF, I_ZHAT, I_PHIH, I_UAH, I_NFN, I_K, I_LAMK = range(6, 18)
+# offsets of the constants: lam, trace_max (0: constant forgetting), hold, windup
+# limit (0: off; -(k+1): crossed at step k, not yet reported), rz, ru (rows of
+# Sz, Su in use), Sz (lz, lz), Su (lu, lu)
+I_LAM, I_TMAX, I_HOLD, I_WINDUP, I_RZ, I_RU, I_SZ, I_SU = range(18, 26)
+# offsets of the work arrays: X (lz + lu, lt), t (lz + lu), g (2, lt)
+I_X, I_T, I_G = range(26, 29)
+# regressor: kind (0 Python, 1 dense, 2 taps), three int parameters, offsets
+# of up to four arrays, length of phi
+I_RKIND, I_RP0, I_RP1, I_RP2, I_RA0, I_RA1, I_RA2, I_RA3, I_LPHI = range(29, 38)
+#: lay[I_SMAP:] holds the structure map S (lu x lt), row-major
+I_SMAP = 38
+
+#: regressor kinds the kernels advance themselves
+REG_PYTHON, REG_DENSE, REG_TAPS = 0, 1, 2
+
+ST_OK, ST_Z, ST_Y, ST_UA, ST_U, ST_THETA, ST_P, ST_WINDUP = range(8)
+
+_BOUND = float(DIVERGENCE_BOUND)
+
+
 @jit
 def all_finite(x):
     """True if every entry of the 1-D array `x` is finite."""
@@ -59,15 +110,34 @@ def all_finite(x):
     return True
 
 
-@jit
-def _rls_rows(theta, P, X, t, lam, trace_max, g):
-    """Exact RLS step on unit-weight rows with optional trace-bounded forgetting.
+@jit_inline
+def all_bounded(x):
+    """True if every entry of the 1-D array `x` is finite with |x| <= DIVERGENCE_BOUND."""
+    for v in x:
+        if not abs(v) <= _BOUND:        # False for NaN as well
+            return False
+    return True
+
+
+# -- exact recursive least squares ---------------------------------------------------
+@jit_inline
+def _rls_rows(theta, P, X, t, nrows, lam, trace_max, g1, g2):
+    """Exact RLS step on the first `nrows` unit-weight rows of X, t.
 
     The forgetting factor used is lam_k = lam, or, when ``trace_max > 0``, the
     smallest value in [lam, 1] with trace(P / lam_k) <= trace_max
     (`AdaptiveSubsystem`, ``forgetting="bounded"``). Then P <- P / lam_k and
-    len(t) sequential rank-one updates minimize ||X theta - t||^2 added to the
-    lam_k-discounted cost. `g` (n,) is a work array. Returns lam_k.
+    `nrows` sequential rank-one updates minimize ||X theta - t||^2 added to the
+    lam_k-discounted cost: for each row x, g = P x, s = 1 + x' g,
+    theta <- theta - g (x' theta - t) / s, P <- P - g g' / s.
+
+    Every P entry is updated by full rows, P[a, b] -= (g[a] g[b]) (1/s), the
+    same expression for (a, b) and (b, a), so P stays exactly symmetric, and
+    the row loops vectorize. The pass that downdates P with one row also
+    accumulates g = P x of the next row (the same sums in the same order as a
+    separate pass, so the result does not depend on this fusion), and the
+    first g is accumulated while P is divided by lam_k. `g1`, `g2` (n,) are
+    work arrays (g of this row and of the next). Returns lam_k.
     """
     n = theta.shape[0]
     lam_k = lam
@@ -77,36 +147,76 @@ def _rls_rows(theta, P, X, t, lam, trace_max, g):
             tr += P[a, a]
         if tr > lam * trace_max:
             lam_k = tr / trace_max if tr < trace_max else 1.0
-    if lam_k != 1.0:
-        inv_lam = 1.0 / lam_k
-        for a in range(n):
-            for b in range(n):
-                P[a, b] *= inv_lam
-    for j in range(X.shape[0]):
-        # g = P x, accumulated column by column: g[a] still sums P[a, b] x[b]
-        # in the order b = 0, 1, ... (P is exactly symmetric, P[a, b] = P[b, a]),
-        # but the n sums advance together, which the compiler vectorizes.
-        for a in range(n):
-            g[a] = 0.0
-        for b in range(n):
-            xb = X[j, b]
-            for a in range(n):
-                g[a] += P[b, a] * xb
-        # s = 1 + x' P x, e = x' theta - t
+    if nrows == 0:
+        if lam_k != 1.0:
+            _scale(P, 1.0 / lam_k)
+        return lam_k
+    _scale_then_g(P, 1.0 / lam_k, lam_k != 1.0, X, g1)
+    for j in range(nrows):
+        gj = g1 if j % 2 == 0 else g2      # P x_j; the other one receives P x_{j+1}
+        gn = g2 if j % 2 == 0 else g1
         s = 1.0
         e = -t[j]
         for a in range(n):
-            s += X[j, a] * g[a]
+            s += X[j, a] * gj[a]
             e += X[j, a] * theta[a]
-        # theta <- theta - g e / s ; P <- P - g g' / s
         c = e / s
         for a in range(n):
-            theta[a] -= g[a] * c
-            ga = g[a] / s
-            for b in range(a, n):
-                P[a, b] -= ga * g[b]
-                P[b, a] = P[a, b]
+            theta[a] -= gj[a] * c
+        if j + 1 < nrows:
+            _downdate_then_g(P, gj, 1.0 / s, X, j + 1, gn)
+        else:
+            _downdate(P, gj, 1.0 / s)
     return lam_k
+
+
+@jit_inline
+def _scale(P, f):
+    """P <- f P."""
+    n = P.shape[0]
+    for b in range(n):
+        for a in range(n):
+            P[b, a] *= f
+
+
+@jit_inline
+def _scale_then_g(P, f, scale, X, g):
+    """P <- f P (if `scale`), and g = P x_0 (P symmetric: g[a] = sum_b P[b, a] x[b])."""
+    n = P.shape[0]
+    for a in range(n):
+        g[a] = 0.0
+    for b in range(n):
+        if scale:
+            for a in range(n):
+                P[b, a] *= f
+        xb = X[0, b]
+        for a in range(n):
+            g[a] += P[b, a] * xb
+
+
+@jit_inline
+def _downdate(P, g, inv_s):
+    """P[b, a] -= (g[b] g[a]) inv_s, by full rows (exactly symmetric)."""
+    n = P.shape[0]
+    for b in range(n):
+        gb = g[b]
+        for a in range(n):
+            P[b, a] -= gb * g[a] * inv_s
+
+
+@jit_inline
+def _downdate_then_g(P, g, inv_s, X, j, gn):
+    """`_downdate`, accumulating gn = P x_j of the downdated P row by row."""
+    n = P.shape[0]
+    for a in range(n):
+        gn[a] = 0.0
+    for b in range(n):
+        gb = g[b]
+        xb = X[j, b]
+        for a in range(n):
+            P[b, a] -= gb * g[a] * inv_s
+        for a in range(n):
+            gn[a] += P[b, a] * xb
 
 
 @jit
@@ -116,14 +226,16 @@ def rls_rows_update(theta, P, X, t, lam):
     Implements P <- (lam P^-1 + X' X)^-1 and theta <- theta - P X' (X theta - t)
     as len(t) sequential rank-one updates after P <- P / lam (identical in exact
     arithmetic to the block form with (lam I + X P X')^-1; ALGORITHMS.md).
-    Each downdate P - g g' / s is written to both triangles from one product,
-    so P stays exactly symmetric; P is never inverted. `theta` (n,) and `P`
+    P is updated by full rows with one expression for (a, b) and (b, a), so it
+    stays exactly symmetric; it is never inverted. `theta` (n,) and `P`
     (n, n) are updated in place.
     """
-    _rls_rows(theta, P, X, t, lam, 0.0, np.empty(theta.shape[0]))
+    n = theta.shape[0]
+    _rls_rows(theta, P, X, t, X.shape[0], lam, 0.0, np.empty(n), np.empty(n))
 
 
-@jit
+# -- regressors and filters ---------------------------------------------------------
+@jit_inline
 def filter_history(Nf, hist, out):
     """out = sum_i Nf[i] @ hist[i]: an FIR filter applied to stored samples.
 
@@ -134,14 +246,15 @@ def filter_history(Nf, hist, out):
     m = hist.shape[2]
     for a in range(lz):
         for c in range(m):
-            acc = 0.0
-            for i in range(nf):
-                for b in range(lu):
-                    acc += Nf[i, a, b] * hist[i, b, c]
-            out[a, c] = acc
+            out[a, c] = 0.0
+        for i in range(nf):
+            for b in range(lu):
+                w = Nf[i, a, b]
+                for c in range(m):
+                    out[a, c] += w * hist[i, b, c]
 
 
-@jit
+@jit_inline
 def structured_regressor(phi, S, Phi):
     """Phi[a, t] = phi[S[a, t]] where S[a, t] >= 0, else 0 (Phi = I kron phi' etc.)."""
     for a in range(S.shape[0]):
@@ -150,7 +263,7 @@ def structured_regressor(phi, S, Phi):
             Phi[a, t] = phi[idx] if idx >= 0 else 0.0
 
 
-@jit
+@jit_inline
 def dense_phi(uh, yh, g, u_prev, y, z, k0, integrator, phi):
     """Advance the dense regressor's history and write phi(k).
 
@@ -160,12 +273,7 @@ def dense_phi(uh, yh, g, u_prev, y, z, k0, integrator, phi):
     """
     nc, lu = uh.shape
     ly = yh.shape[1]
-    for i in range(nc - 1, 0, -1):
-        for j in range(lu):
-            uh[i, j] = uh[i - 1, j]
-    if nc > 0:
-        for j in range(lu):
-            uh[0, j] = u_prev[j]
+    _shift_in(uh, u_prev, nc, lu)
     if k0 == 0:
         _shift_in(yh, y, nc, ly)
         if integrator:
@@ -192,6 +300,28 @@ def dense_phi(uh, yh, g, u_prev, y, z, k0, integrator, phi):
 
 
 @jit
+def taps_phi(vh, yh, u_prev, y, k0, phi):
+    """Advance a taps regressor and write phi(k) = [v(k-1..k-na); y(k-k0..k-k0-nb+1)].
+
+    `vh` (na, lu) holds v(k-1-i) in row i, `yh` (nb + k0, ly) y(k-i) in row i
+    (the regressor of a linear subsystem, `SubsystemRegressor`).
+    """
+    na, lu = vh.shape
+    nrow, ly = yh.shape
+    _shift_in(vh, u_prev, na, lu)
+    _shift_in(yh, y, nrow, ly)
+    n = 0
+    for i in range(na):
+        for j in range(lu):
+            phi[n] = vh[i, j]
+            n += 1
+    for i in range(k0, nrow):
+        for j in range(ly):
+            phi[n] = yh[i, j]
+            n += 1
+
+
+@jit_inline
 def _shift_in(hist, v, nc, width):
     """hist[i] <- hist[i-1] for i = nc-1..1, then hist[0] <- v."""
     for i in range(nc - 1, 0, -1):
@@ -202,25 +332,92 @@ def _shift_in(hist, v, nc, width):
             hist[0, j] = v[j]
 
 
+# -- views of the packed buffer ------------------------------------------------------
 @jit
-def engine_update(theta, P, Phi_hist, ua_hist, Phi, u_applied, Nf, Sz, Su,
-                  z, phi, S, lam, trace_max, update, Phi_f, u_f, zhat, X, t, g, u):
-    """One step of the one-step retrospective cost engine (ALGORITHMS.md).
+def _vec(mem, lay, i, n):
+    o = lay[i]
+    return mem[o:o + n]
 
-    On entry `Phi` is Phi(k-1) and `u_applied` the control applied at k-1. In order:
-    shift them into the filter histories; Phi_f(k) = G_f Phi, u_f(k) = G_f u;
-    if `update`, the exact RLS step on the rows
+
+@jit
+def _mat(mem, lay, i, m, n):
+    o = lay[i]
+    return mem[o:o + m * n].reshape((m, n))
+
+
+@jit
+def _views(mem, lay):
+    """Every array of the packed engine as a view, built once per call or run.
+
+    (theta, P, Phi, u, Phi_f, u_f, zhat, Phi_hist, ua_hist, Nf, Sz, Su, X, t, g,
+    S, R0, R1, R2, phi): R0, R1 (2-D) and R2 (1-D) are the compiled
+    regressor's arrays (dense: uh, yh, g; taps: vh, yh and an empty R2), phi
+    its output (empty views for a Python regressor).
+    """
+    lt, lu, lz, ly, nf = lay[I_LT], lay[I_LU], lay[I_LZ], lay[I_LY], lay[I_NF]
+    o = lay[I_PHIH]
+    Phi_hist = mem[o:o + nf * lu * lt].reshape((nf, lu, lt))
+    o = lay[I_NFN]
+    Nf = mem[o:o + nf * lz * lu].reshape((nf, lz, lu))
+    S = lay[I_SMAP:I_SMAP + lu * lt].reshape((lu, lt))
+    kind = lay[I_RKIND]
+    if kind == REG_DENSE:
+        nc = lay[I_RP0]
+        R0 = _mat(mem, lay, I_RA0, nc, lu)
+        R1 = _mat(mem, lay, I_RA1, nc, ly)
+        R2 = _vec(mem, lay, I_RA2, lz)
+        phi = _vec(mem, lay, I_RA3, lay[I_LPHI])
+    elif kind == REG_TAPS:
+        R0 = _mat(mem, lay, I_RA0, lay[I_RP0], lu)
+        R1 = _mat(mem, lay, I_RA1, lay[I_RP1] + lay[I_RP2], ly)
+        R2 = mem[0:0]
+        phi = _vec(mem, lay, I_RA2, lay[I_LPHI])
+    else:
+        R0 = mem[0:0].reshape((0, 0))
+        R1 = mem[0:0].reshape((0, 0))
+        R2 = mem[0:0]
+        phi = mem[0:0]
+    return (_vec(mem, lay, I_THETA, lt), _mat(mem, lay, I_P, lt, lt),
+            _mat(mem, lay, I_PHI, lu, lt), _vec(mem, lay, I_U, lu),
+            _mat(mem, lay, I_PHIF, lz, lt), _vec(mem, lay, I_UF, lz),
+            _vec(mem, lay, I_ZHAT, lz), Phi_hist, _mat(mem, lay, I_UAH, nf, lu), Nf,
+            _mat(mem, lay, I_SZ, lz, lz), _mat(mem, lay, I_SU, lu, lu),
+            _mat(mem, lay, I_X, lz + lu, lt), _vec(mem, lay, I_T, lz + lu),
+            _vec(mem, lay, I_G, lt), S, R0, R1, R2, phi, mem[lay[I_G] + lt:lay[I_G] + 2 * lt])
+
+
+@jit
+def signals_status(z, y, ua):
+    """0 if z, y and the applied output ua are finite and within the bound, else 1, 2, 3."""
+    if not all_bounded(z):
+        return ST_Z
+    if not all_bounded(y):
+        return ST_Y
+    if not all_bounded(ua):
+        return ST_UA
+    return ST_OK
+
+
+# -- one engine step ------------------------------------------------------------------
+@jit_inline
+def _update(V, mem, lay, z, ua, phi):
+    """One step of the one-step retrospective cost engine on its packed state (views V).
+
+    On entry Phi holds Phi(k-1) and `ua` is the output applied at k-1; `phi`
+    is phi(k). In order: shift Phi(k-1) and ua into the filter histories;
+    Phi_f(k) = sum_i N_i Phi(k-i), u_f(k) = sum_i N_i ua(k-i) with the current
+    numerators; if k >= hold, the exact RLS step on the rows
     X = [Sz Phi_f(k); Su Phi(k-1)], t = [-Sz (z(k) - u_f(k)); 0]
     (Sz' Sz = Rz, Su' Su = Ru), i.e. one term of the cumulative cost J_k;
-    zhat(k) = z(k) + Phi_f(k) theta - u_f(k) with the new theta; then
-    Phi(k) from phi(k) and the structure map S, and u(k) = Phi(k) theta.
-    Everything is written in place; `X`, `t` are work arrays of
-    Sz.shape[0] + Su.shape[0] rows, `g` one of ltheta entries.
-    `trace_max` > 0 selects trace-bounded forgetting (see `_rls_rows`).
-    Returns the forgetting factor applied (1.0 without an update).
+    zhat(k) = z(k) + Phi_f(k) theta - u_f(k) with the new theta; Phi(k) from
+    phi(k) and S; u(k) = Phi(k) theta. Then the health check (status 4-6 and
+    7, see the module docstring) and k <- k + 1, lam_k stored.
     """
+    (theta, P, Phi, u, Phi_f, u_f, zhat, Phi_hist, ua_hist, Nf, Sz, Su, X, t, g, S,
+     R0, R1, R2, phi_own, g2) = V
     nf, lz, lu = Nf.shape
     lt = theta.shape[0]
+    k = mem[lay[I_K]]
     for i in range(nf - 1, 0, -1):
         for a in range(lu):
             for c in range(lt):
@@ -229,7 +426,7 @@ def engine_update(theta, P, Phi_hist, ua_hist, Phi, u_applied, Nf, Sz, Su,
     for a in range(lu):
         for c in range(lt):
             Phi_hist[0, a, c] = Phi[a, c]
-        ua_hist[0, a] = u_applied[a]
+        ua_hist[0, a] = ua[a]
     filter_history(Nf, Phi_hist, Phi_f)
     for a in range(lz):
         acc = 0.0
@@ -238,26 +435,29 @@ def engine_update(theta, P, Phi_hist, ua_hist, Phi, u_applied, Nf, Sz, Su,
                 acc += Nf[i, a, b] * ua_hist[i, b]
         u_f[a] = acc
     lam_k = 1.0
-    if update:
-        rz = Sz.shape[0]
+    if k >= mem[lay[I_HOLD]]:
+        rz = int(mem[lay[I_RZ]])
+        ru = int(mem[lay[I_RU]])
         for r in range(rz):
             acc = 0.0
             for a in range(lz):
                 acc -= Sz[r, a] * (z[a] - u_f[a])
             t[r] = acc
             for c in range(lt):
-                acc = 0.0
-                for a in range(lz):
-                    acc += Sz[r, a] * Phi_f[a, c]
-                X[r, c] = acc
-        for r in range(Su.shape[0]):
+                X[r, c] = 0.0
+            for a in range(lz):
+                w = Sz[r, a]
+                for c in range(lt):
+                    X[r, c] += w * Phi_f[a, c]
+        for r in range(ru):
             t[rz + r] = 0.0
             for c in range(lt):
-                acc = 0.0
-                for a in range(lu):
-                    acc += Su[r, a] * Phi_hist[0, a, c]
-                X[rz + r, c] = acc
-        lam_k = _rls_rows(theta, P, X, t, lam, trace_max, g)
+                X[rz + r, c] = 0.0
+            for a in range(lu):
+                w = Su[r, a]
+                for c in range(lt):
+                    X[rz + r, c] += w * Phi_hist[0, a, c]
+        lam_k = _rls_rows(theta, P, X, t, rz + ru, mem[lay[I_LAM]], mem[lay[I_TMAX]], g, g2)
     for a in range(lz):
         acc = z[a] - u_f[a]
         for c in range(lt):
@@ -269,82 +469,116 @@ def engine_update(theta, P, Phi_hist, ua_hist, Phi, u_applied, Nf, Sz, Su,
         for c in range(lt):
             acc += Phi[a, c] * theta[c]
         u[a] = acc
-    return lam_k
+    # health: the engine's own output and state
+    if not all_bounded(u):
+        return ST_U
+    if not all_bounded(theta):
+        return ST_THETA
+    tr = 0.0
+    for a in range(lt):
+        tr += P[a, a]
+    if not abs(tr) <= _BOUND:
+        return ST_P
+    mem[lay[I_K]] = k + 1.0
+    mem[lay[I_LAMK]] = lam_k
+    limit = mem[lay[I_WINDUP]]
+    if limit > 0.0 and tr > limit:
+        mem[lay[I_WINDUP]] = -(k + 1.0)
+        return ST_WINDUP
+    return ST_OK
+
+
+@jit_inline
+def _regressor_phi(V, lay, u_prev, y, z):
+    """Advance the compiled regressor (views in V); return phi(k)."""
+    R0, R1, R2, phi = V[16], V[17], V[18], V[19]
+    if lay[I_RKIND] == REG_DENSE:
+        dense_phi(R0, R1, R2, u_prev, y, z, lay[I_RP1], lay[I_RP2] != 0, phi)
+    else:
+        taps_phi(R0, R1, u_prev, y, lay[I_RP2], phi)
+    return phi
+
+
+@jit_inline
+def _step(V, mem, lay, z, y, ua):
+    """Input check, compiled regressor, engine update: one streaming step."""
+    status = signals_status(z, y, ua)
+    if status != ST_OK:
+        return status
+    phi = _regressor_phi(V, lay, V[3], y, z)
+    return _update(V, mem, lay, z, ua, phi)
 
 
 @jit
-def engine_step(theta, P, Phi_hist, ua_hist, Phi, u_applied, Nf, Sz, Su,
-                z, phi, S, lam, update, Phi_f, u_f, zhat, X, t, u):
-    """`engine_update` with constant forgetting (the original signature)."""
-    engine_update(theta, P, Phi_hist, ua_hist, Phi, u_applied, Nf, Sz, Su, z, phi, S, lam,
-                  0.0, update, Phi_f, u_f, zhat, X, t, np.empty(theta.shape[0]), u)
+def engine_step_z(mem, lay, z):
+    """One step with y = z and the engine's own last output as the applied one."""
+    V = _views(mem, lay)
+    return _step(V, mem, lay, z, z, V[3])
 
 
 @jit
-def dense_engine_step(uh, yh, gi, phi, k0, integrator, z, y, ua,
-                      theta, P, Phi_hist, ua_hist, Phi, Nf, Sz, Su, S, lam, trace_max,
-                      update, Phi_f, u_f, zhat, X, t, g, u):
-    """One streaming step of the engine with a `DenseRegressor`, in one call.
-
-    Checks z, y and the applied output ua before touching any state and returns
-    (status, lam_k): status 0 on success, 1, 2 or 3 when z, y or ua holds a NaN
-    or inf (nothing changed). Otherwise the same as ``dense_phi`` (regressor
-    arrays `uh`, `yh`, `gi`, `phi`, with u(k-1) = `u`) followed by
-    `engine_update`.
-    """
-    if not all_finite(z):
-        return 1, 1.0
-    if not all_finite(y):
-        return 2, 1.0
-    if not all_finite(ua):
-        return 3, 1.0
-    dense_phi(uh, yh, gi, u, y, z, k0, integrator, phi)
-    lam_k = engine_update(theta, P, Phi_hist, ua_hist, Phi, ua, Nf, Sz, Su, z, phi, S, lam,
-                          trace_max, update, Phi_f, u_f, zhat, X, t, g, u)
-    return 0, lam_k
+def engine_step(mem, lay, z, y, ua):
+    """One step with the regressor signal `y` and the applied output `ua` of k-1."""
+    return _step(_views(mem, lay), mem, lay, z, y, ua)
 
 
 @jit
-def closed_loop_run(A, B, C, Bw, W, V, R, x, lo, hi, limited, ua_prev, use_prev,
-                    uh, yh, gi, phi, k0, integrator,
-                    theta, P, Phi_hist, ua_hist, Phi, u, Phi_f, u_f, zhat,
-                    Nf, Sz, Su, S, lam, trace_max, hold, k, lam_k,
-                    xs, ys, zs, us, uas, ths):
-    """A whole closed-loop run of a linear plant and the dense-regressor engine.
+def engine_update_phi(mem, lay, z, ua, phi):
+    """The engine update with phi(k) from a regressor advanced in Python (inputs checked)."""
+    return _update(_views(mem, lay), mem, lay, z, ua, phi)
 
-    Sample i: y = C x (+ V[i]), z = y - R[i]; the engine step of
-    `dense_engine_step` with y = z and applied output ua (the internal u, or,
-    when `limited`, the applied value `ua_prev` of the previous sample; at
+
+# -- whole runs -------------------------------------------------------------------------
+@jit
+def closed_loop_run(A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_prev, use_prev,
+                    mem, lay, xs, ys, zs, us, uas, ths, phis):
+    """A whole closed-loop run of a linear plant and the engine with a compiled regressor.
+
+    Sample i: y = C x (+ V[i]), z = y - R[i]; the regressor signal
+    yr = Cr x + Dr W[i] + Yr[i] (the terms present; yr = z when none is);
+    the engine step of `engine_step` with applied output ua (the internal u,
+    or, when `limited`, the applied value `ua_prev` of the previous sample; at
     i = 0 only if `use_prev`); u_applied = clip(u, lo, hi) when `limited`;
     x <- A x + B u_applied (+ Bw W[i]). This is the loop of `simulate` (and of
-    `CorrectedModel.run`, where V[i] = Dw w(i), R[i] = y(i)) with the same
-    arithmetic per step.
+    `CorrectedModel.run`, where V[i] = Dw w(i), R[i] = y(i); and of
+    `InputReconstructor.run`, with delayed records and Yr the newest y) with
+    the same arithmetic per step.
 
-    Arrays with zero rows mean "absent": W, V (no disturbance, no offset),
-    and the records xs (x before the update), ys, zs, us (internal u), uas
-    (applied u), ths (theta after the step); each recorded one has R's rows.
-    The state arrays (x, ua_prev, regressor, engine) are updated in place.
-    Stops before sample i, leaving the state of sample i untouched, when z or
-    ua is not finite. Returns (samples done, k, lam_k).
+    Arrays with zero rows mean "absent": W, V (no disturbance, no offset), Yr,
+    Cr, Dr (no regressor signal), and the records xs (x before the update),
+    ys, zs, us (internal u), uas (applied u), ths (theta after the step), phis
+    (phi(k)); each recorded one has R's rows. The state arrays (x, ua_prev,
+    mem) are updated in place. Returns (samples done, status): status 0 after
+    the last sample; otherwise the step status of sample `done` (1-3: a
+    non-finite or out-of-bound input, nothing of sample `done` changed; 4-6:
+    the engine diverged in it). A covariance-windup crossing (status 7) does
+    not stop the run; it stays marked in mem.
     """
     n = A.shape[0]
     m = B.shape[1]
     p = C.shape[0]
-    lt = theta.shape[0]
+    lt = lay[I_LT]
+    ly = lay[I_LY]
     nsteps = R.shape[0]
     has_w = W.shape[0] > 0
     has_v = V.shape[0] > 0
+    has_yr = Yr.shape[0] > 0
+    has_cr = Cr.shape[0] > 0
+    has_dr = Dr.shape[0] > 0 and has_w
+    reg_sig = has_yr or has_cr or has_dr
     rec_x = xs.shape[0] > 0
     rec_y = ys.shape[0] > 0
     rec_z = zs.shape[0] > 0
     rec_u = us.shape[0] > 0
     rec_ua = uas.shape[0] > 0
     rec_th = ths.shape[0] > 0
-    rows = Sz.shape[0] + Su.shape[0]
-    X = np.zeros((rows, lt))
-    t = np.zeros(rows)
-    g = np.zeros(lt)
+    rec_phi = phis.shape[0] > 0
+    Vw = _views(mem, lay)
+    u = Vw[3]
+    theta = Vw[0]
+    phi = Vw[19]
     z = np.empty(p)
+    yr = np.zeros(ly)
     ua = np.empty(m)
     xn = np.empty(n)
     for i in range(nsteps):
@@ -363,12 +597,23 @@ def closed_loop_run(A, B, C, Bw, W, V, R, x, lo, hi, limited, ua_prev, use_prev,
         else:
             for a in range(m):
                 ua[a] = u[a]
-        if not (all_finite(z) and all_finite(ua)):
-            return i, k, lam_k
-        dense_phi(uh, yh, gi, u, z, z, k0, integrator, phi)
-        lam_k = engine_update(theta, P, Phi_hist, ua_hist, Phi, ua, Nf, Sz, Su, z, phi, S,
-                              lam, trace_max, k >= hold, Phi_f, u_f, zhat, X, t, g, u)
-        k += 1
+        if reg_sig:
+            for a in range(ly):
+                acc = 0.0
+                if has_cr:
+                    for b in range(n):
+                        acc += Cr[a, b] * x[b]
+                if has_dr:
+                    for b in range(Dr.shape[1]):
+                        acc += Dr[a, b] * W[i, b]
+                if has_yr:
+                    acc = acc + Yr[i, a]
+                yr[a] = acc
+            status = _step(Vw, mem, lay, z, yr, ua)
+        else:
+            status = _step(Vw, mem, lay, z, z, ua)
+        if status != ST_OK and status != ST_WINDUP:
+            return i, status
         for a in range(m):
             va = u[a]
             if limited:
@@ -389,6 +634,9 @@ def closed_loop_run(A, B, C, Bw, W, V, R, x, lo, hi, limited, ua_prev, use_prev,
         if rec_th:
             for c in range(lt):
                 ths[i, c] = theta[c]
+        if rec_phi:
+            for c in range(phi.shape[0]):
+                phis[i, c] = phi[c]
         for a in range(n):
             acc = 0.0
             for b in range(n):
@@ -405,7 +653,7 @@ def closed_loop_run(A, B, C, Bw, W, V, R, x, lo, hi, limited, ua_prev, use_prev,
             xn[a] = acc
         for a in range(n):
             x[a] = xn[a]
-    return nsteps, k, lam_k
+    return nsteps, ST_OK
 
 
 @jit
@@ -415,33 +663,26 @@ def _pick(arr, b):
 
 
 @jit
-def closed_loop_batch(b0, b1, A, B, C, Bw, W, V, R, x, lo, hi, limited, ua_prev, use_prev,
-                      uh, yh, gi, phi, k0, integrator,
-                      theta, P, Phi_hist, ua_hist, Phi, u, Phi_f, u_f, zhat,
-                      Nf, Sz, Su, S, lam, trace_max, hold, k, lam_k,
-                      xs, ys, zs, us, uas, ths, done):
+def closed_loop_batch(b0, b1, A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_prev,
+                      use_prev, mem, lay, xs, ys, zs, us, uas, ths, phis, done, status):
     """`closed_loop_run` for runs b0..b1-1 of a batch (one thread's share).
 
-    Every argument of `closed_loop_run` gains a leading run axis; plant
-    matrices, signals, limits and engine constants (Nf, Sz, Su, lam,
-    trace_max, hold) may instead have one entry shared by all runs. The
-    scalars k and lam_k become per-run arrays, updated in place, and `done`
-    receives the number of samples each run completed. A, B, C share one
-    count; Bw, W, V, R, the records and (lo, hi) each have their own; the
-    engine constants share the count of Nf.
+    Every argument of `closed_loop_run` gains a leading run axis, except `lay`
+    (one layout for all runs: the engines share one structure) and the flags.
+    Plant matrices, signals and limits may instead have one entry shared by
+    all runs; `mem` (nruns, len) holds each run's packed engine (state,
+    constants, work), `x` and `ua_prev` one row per run. A, B, C share one
+    count; Bw, W, V, R, Yr, Cr, Dr, the records and (lo, hi) each have their
+    own. `done` and `status` receive each run's return values.
     """
     for b in range(b0, b1):
         ip = _pick(A, b)
-        ic = _pick(Nf, b)
         il = _pick(lo, b)
-        d, kb, lb = closed_loop_run(
+        d, st = closed_loop_run(
             A[ip], B[ip], C[ip], Bw[_pick(Bw, b)], W[_pick(W, b)], V[_pick(V, b)], R[_pick(R, b)],
-            x[b], lo[il], hi[il], limited, ua_prev[b], use_prev,
-            uh[b], yh[b], gi[b], phi[b], k0, integrator,
-            theta[b], P[b], Phi_hist[b], ua_hist[b], Phi[b], u[b], Phi_f[b], u_f[b], zhat[b],
-            Nf[ic], Sz[ic], Su[ic], S, lam[ic], trace_max[ic], hold[ic], k[b], lam_k[b],
+            Yr[_pick(Yr, b)], Cr[_pick(Cr, b)], Dr[_pick(Dr, b)],
+            x[b], lo[il], hi[il], limited, ua_prev[b], use_prev, mem[b], lay,
             xs[_pick(xs, b)], ys[_pick(ys, b)], zs[_pick(zs, b)], us[_pick(us, b)],
-            uas[_pick(uas, b)], ths[_pick(ths, b)])
+            uas[_pick(uas, b)], ths[_pick(ths, b)], phis[_pick(phis, b)])
         done[b] = d
-        k[b] = kb
-        lam_k[b] = lb
+        status[b] = st

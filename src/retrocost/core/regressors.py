@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import check_int, fail
-from ._kernels import dense_phi
+from ._kernels import REG_DENSE, dense_phi
+from .base import StateAttributes
 
 __all__ = ["Regressor", "DenseRegressor", "kron_structure", "diagonal_structure"]
 
@@ -40,11 +41,19 @@ def diagonal_structure(nc: int, n: int, integrator: bool) -> np.ndarray:
     return S
 
 
-class Regressor:
+class Regressor(StateAttributes):
     """Base class: holds signal history and produces phi(k).
 
     Subclasses set ``lu``, ``ly``, ``lz``, ``lphi``, ``S`` and implement
     `reset` and `advance`. ``ltheta = S.shape[1]``.
+
+    The state is the float arrays named in ``_state_names``. Inside an
+    `AdaptiveSubsystem` they live in the engine's packed buffer: after the
+    engine's `reset` the attributes are views of it, so `advance` must update
+    them in place (``self.h[1:] = self.h[:-1]``); an array replaced by a new
+    one is copied back into the buffer after each step (slower, still exact).
+    `get_state` / `set_state` / `state_vector` come from `StateAttributes`
+    (``set_state`` writes in place).
     """
 
     lu: int
@@ -72,12 +81,20 @@ class Regressor:
         Phi[mask] = phi[self.S[mask]]
         return Phi
 
-    def get_state(self) -> dict:
-        return {name: getattr(self, name).copy() for name in self._state_names}
+    def kernel_spec(self):
+        """How the compiled kernels advance this regressor, or None (Python `advance`).
 
-    def set_state(self, state: dict) -> None:
-        for name in self._state_names:
-            getattr(self, name)[...] = state[name]
+        A tuple (kind, (p0, p1, p2), array names) for the kernel's own
+        implementation (`core._kernels`); subclasses that override `advance`
+        must return None.
+        """
+        return None
+
+    def _state_attr_names(self) -> tuple:
+        return tuple(self._state_names)
+
+    def _assign_state(self, name: str, value) -> None:
+        getattr(self, name)[...] = value          # in place: may be a view of an engine
 
 
 class DenseRegressor(Regressor):
@@ -142,3 +159,8 @@ class DenseRegressor(Regressor):
     def advance(self, u_prev, y, z):
         dense_phi(self.uh, self.yh, self.g, u_prev, y, z, self.k0, self.integrator, self.phi)
         return self.phi
+
+    def kernel_spec(self):
+        if type(self).advance is not DenseRegressor.advance:
+            return None
+        return REG_DENSE, (self.nc, self.k0, int(self.integrator)), ("uh", "yh", "g", "phi")

@@ -1,4 +1,4 @@
-"""The target filter G_f(q) of the retrospective cost."""
+"""The target filter G_f(q) of the retrospective cost: fixed, or adapting while the engine runs."""
 
 from __future__ import annotations
 
@@ -6,9 +6,10 @@ import control as ct
 import numpy as np
 
 from .._validation import fail
+from .base import StateAttributes, refuse_non_real
 from .lti import as_discrete_ss, markov_parameters
 
-__all__ = ["TargetFilter", "as_target_filter"]
+__all__ = ["TargetFilter", "AdaptiveTargetFilter", "as_target_filter"]
 
 
 class TargetFilter:
@@ -28,7 +29,11 @@ class TargetFilter:
     ----------
     Nf : ndarray, shape (nf, lz, lu)
     nf, lz, lu : int
+    adaptive : bool
+        False: the numerators never change (see `AdaptiveTargetFilter`).
     """
+
+    adaptive = False
 
     def __init__(self, Nf, *, owner: str = "TargetFilter"):
         N = _as_numerators(Nf, owner)
@@ -64,6 +69,68 @@ class TargetFilter:
         return f"TargetFilter(nf={self.nf}, lz={self.lz}, lu={self.lu})"
 
 
+class AdaptiveTargetFilter(TargetFilter, StateAttributes):
+    """Base class of a target filter whose numerators change while the engine runs.
+
+    The engine (`AdaptiveSubsystem`) calls `observe` at the start of every
+    step k, before it filters, with
+
+    - ``z``: the performance z(k) of this step,
+    - ``y``: the regressor signal y(k) of this step (z(k) when the step was
+      not given a separate y),
+    - ``u_applied``: the output applied at step k-1 (the engine's internal
+      u(k-1) when the step was not told the applied value; zero at k = 0),
+
+    all copies the filter may keep. If it returns an array of shape
+    (nf, lz, lu), those numerators filter the stored histories of this step:
+    Phi_f(k) = sum_i N_i Phi(k-i), u_f(k) = sum_i N_i u_applied(k-i) (as
+    `AdaptiveSubsystem.set_Nf`); None keeps the current ones. Earlier terms of
+    the cumulative cost keep the numerators they were built with.
+
+    Subclasses implement `observe` and `reset` and name their state arrays
+    (float arrays of fixed shape) in ``_state_names``: the engine places them
+    in its packed state (views, updated in place), so `get_state`,
+    `state_vector`, pickling and python-control see the filter's state too.
+    An engine with an adaptive filter runs whole records through its
+    streaming step (the compiled whole-run kernels do not call `observe`).
+
+    Parameters
+    ----------
+    Nf : array_like, shape (nf,) or (nf, lz, lu)
+        Initial numerators (they may be all zero: a filter still to be learned).
+
+    Attributes
+    ----------
+    Nf : ndarray (nf, lz, lu)
+        The initial numerators (the engine's `Nf_current` holds the current ones).
+    """
+
+    adaptive = True
+    _state_names: tuple = ()
+
+    def __init__(self, Nf, *, owner: str = "AdaptiveTargetFilter"):
+        N = _as_numerators(Nf, owner, allow_zero=True)
+        self.Nf = N
+        self.nf, self.lz, self.lu = N.shape
+        self.reset()
+
+    def reset(self) -> None:
+        """Initial state of the filter (the engine's reset calls it)."""
+
+    def observe(self, z, y, u_applied):
+        """New numerators (nf, lz, lu) for step k from z(k), y(k), u_applied(k-1), or None."""
+        return None
+
+    def _state_attr_names(self) -> tuple:
+        return tuple(self._state_names)
+
+    def _assign_state(self, name: str, value) -> None:
+        getattr(self, name)[...] = value          # in place: a view of the engine's buffer
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(nf={self.nf}, lz={self.lz}, lu={self.lu})"
+
+
 def as_target_filter(Nf, owner: str = "RCAC") -> TargetFilter:
     """Accept numerators, a `TargetFilter` or an FIR python-control system."""
     if isinstance(Nf, TargetFilter):
@@ -71,10 +138,11 @@ def as_target_filter(Nf, owner: str = "RCAC") -> TargetFilter:
     return TargetFilter(Nf, owner=owner)
 
 
-def _as_numerators(Nf, owner: str) -> np.ndarray:
+def _as_numerators(Nf, owner: str, *, allow_zero: bool = False) -> np.ndarray:
     if isinstance(Nf, ct.LTI) or (isinstance(Nf, tuple) and len(Nf) == 4):
         N = _fir_coefficients(Nf, owner)
     else:
+        refuse_non_real(owner, "Nf", Nf)
         try:
             N = np.asarray(Nf, dtype=float)
         except (TypeError, ValueError):
@@ -90,7 +158,7 @@ def _as_numerators(Nf, owner: str) -> np.ndarray:
         raise fail(owner, "Nf", "nonempty, shape (nf,) or (nf, lz, lu)", f"shape {N.shape}")
     if not np.all(np.isfinite(N)):
         raise fail(owner, "Nf", "finite", N)
-    if not np.any(N):
+    if not allow_zero and not np.any(N):
         raise fail(owner, "Nf", "not all zero (G_f = 0 carries no information)", N)
     return np.ascontiguousarray(N)
 

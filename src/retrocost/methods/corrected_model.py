@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import as_finite_vector, fail
-from ..core._fastpath import as_c, engine_kernel_ready, run_engine_loop
+from ..core._fastpath import as_c, engine_kernel_ready, engine_stop, run_engine_loop
 from ..core.adaptive_subsystem import AdaptiveSubsystem
 from ..core.base import StreamingBase
 from ..core.model_copy import LinearModelCopy, as_model_copy
@@ -235,14 +235,16 @@ class CorrectedModel(StreamingBase):
         lo, hi = self._limits if self._limits is not None else (np.zeros(m.nv), np.zeros(m.nv))
         x = as_c(self.xhat).copy()
         ua_prev = as_c(self.v).copy()
-        done, rec = run_engine_loop(self.subsystem, A, Bv, C, Bw, W_k, V_k, R_k, x, as_c(lo),
-                                    as_c(hi), self._limits is not None, ua_prev, self.k > 0)
+        done, status, rec = run_engine_loop(self.subsystem, A, Bv, C, Bw, W_k, V_k, R_k, x,
+                                            as_c(lo), as_c(hi), self._limits is not None,
+                                            ua_prev, self.k > 0)
         n = Y.shape[0]
         self.k += done
         self.xhat = x
         if done:
             self.yhat, self.z = rec["y"][done - 1].copy(), rec["z"][done - 1].copy()
             self.v = ua_prev.copy()
+        engine_stop(self.subsystem, status)
         if done < n:
             # the loop became non-finite: the streaming step raises its own error
             self.step(Y[done], None if W is None else W[done])

@@ -214,6 +214,28 @@ class TwoStepRCAC(StepSignals, StreamingBase):
         self.k += 1
         return self.u.copy()
 
+    # the fitting window (a deque of (row, target) pairs) in the packed state vector:
+    # [count, then maxlen rows of (x (ltheta), t)], zero-padded; empty for fit="rls"
+    def _pack_attr(self, name: str) -> np.ndarray:
+        if name != "_window_rows":
+            return super()._pack_attr(name)
+        if self.fit != "batch":
+            return np.zeros(1)
+        rows = np.zeros((self._window_rows.maxlen, self.ltheta + 1))
+        for i, (x, t) in enumerate(self._window_rows):
+            rows[i, :-1], rows[i, -1] = x, t
+        return np.concatenate([[len(self._window_rows)], rows.reshape(-1)])
+
+    def _unpack_attr(self, name: str, seg: np.ndarray, where: str):
+        if name != "_window_rows":
+            return super()._unpack_attr(name, seg, where)
+        count = seg[0]
+        maxlen = self._window_rows.maxlen
+        if not (float(count).is_integer() and 0 <= count <= (maxlen if self.fit == "batch" else 0)):
+            raise fail(where, "v", f"a window count in [0, {maxlen}]", count)
+        rows = seg[1:].reshape(-1, self.ltheta + 1)[:int(count)]
+        return deque(((r[:-1].copy(), float(r[-1])) for r in rows), maxlen=maxlen)
+
     def _window_solve(self) -> np.ndarray:
         """argmin sum_window |x' theta - t|^2 + (theta - theta0)' Rtheta (theta - theta0)."""
         Xw = np.array([r[0] for r in self._window_rows])
