@@ -31,9 +31,12 @@ def batch_theta(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lam, k, hold=0):
     """Minimizer of J_k over steps hold+1..k (1-based), by a dense solve.
 
     Phis[i] is Phi(i) (0-based sample i), z[i] and ua[i] the performance and the
-    applied control; Phi(-1) = 0 and signals before 0 are zero.
+    applied control; Phi(-1) = 0 and signals before 0 are zero. `Nf` is
+    (nf, lz, lu), or (nsteps, nf, lz, lu) for numerators that change: Nf[i]
+    builds the term of sample i (a target filter that adapts).
     """
-    nf, lz, lu = Nf.shape
+    per_step = Nf.ndim == 4
+    nf, lz, lu = Nf.shape[-3:]
     lt = Phis.shape[2]
     H = np.zeros((lt, lt))
     g = np.zeros(lt)
@@ -41,10 +44,11 @@ def batch_theta(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lam, k, hold=0):
     for i in range(hold, k):            # 0-based sample i is step i+1
         Phi_f = np.zeros((lz, lt))
         u_f = np.zeros(lz)
+        N = Nf[i] if per_step else Nf
         for j in range(1, nf + 1):
             if i - j >= 0:
-                Phi_f += Nf[j - 1] @ Phis[i - j]
-                u_f += Nf[j - 1] @ ua[i - j]
+                Phi_f += N[j - 1] @ Phis[i - j]
+                u_f += N[j - 1] @ ua[i - j]
         Phi_prev = Phis[i - 1] if i >= 1 else np.zeros((lu, lt))
         wgt = lam ** (k - 1 - i)
         e = z[i] - u_f

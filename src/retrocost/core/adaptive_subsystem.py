@@ -482,6 +482,8 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
 
     def _decode_vector(self, v: np.ndarray, where: str) -> list:
         n = self._nstate
+        if not K.all_finite(v[:n]):
+            raise fail(where, "v", "finite (no NaN or inf)", v)
         k = v[self._layout.offset("k")]
         if not (k >= 0 and float(k).is_integer()):
             raise fail(where, "v", "a state whose step count k is a nonnegative integer", k)

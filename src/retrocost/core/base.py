@@ -218,6 +218,8 @@ class StateAttributes:
         current = getattr(self, name)
         if isinstance(current, np.ndarray):
             value = seg.reshape(current.shape)
+            if not np.all(np.isfinite(value)):
+                raise fail(where, "v", f"finite in the part of `{name}`", value)
             if current.dtype.kind in "iub":
                 _check_integral(where, name, value, boolean=current.dtype.kind == "b")
             return np.array(value, dtype=current.dtype)
@@ -322,7 +324,12 @@ class StepSignals:
 
 # -- helpers ------------------------------------------------------------------------------
 def read_state_vector(where: str, v, n: int) -> np.ndarray:
-    """`v` as a finite float64 vector of length n (a TypeError for non-real input)."""
+    """`v` as a float64 vector of length n without inf (a TypeError for non-real input).
+
+    NaN is left to the decoders: state arrays must be finite, but a scalar
+    float state may hold NaN as "not available yet" (e.g. an index before its
+    first window is full).
+    """
     if type(v) is np.ndarray and v.dtype == np.float64 and v.shape == (n,):
         arr = v
     else:
@@ -333,8 +340,8 @@ def read_state_vector(where: str, v, n: int) -> np.ndarray:
             raise type_error(where, "v", f"a real array of shape ({n},)", v) from None
         if arr.shape != (n,):
             raise fail(where, "v", f"a 1-D array of length state_size = {n}", f"shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise fail(where, "v", "finite (no NaN or inf)", arr)
+    if np.any(np.isinf(arr)):
+        raise fail(where, "v", "finite (no inf)", arr)
     return arr
 
 
@@ -372,8 +379,8 @@ def _decode_value(where, name, value, current):
         return int(value)
     if isinstance(current, numbers.Real):
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) \
-                or not np.isfinite(value):
-            raise fail(where, name, "a finite real number", value)
+                or np.isinf(value):
+            raise fail(where, name, "a real number (NaN: not available)", value)
         return float(value)
     if current is not None and value is not None and type(value) is not type(current):
         raise fail(where, name, f"a {type(current).__name__}", type(value).__name__)
