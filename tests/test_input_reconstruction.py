@@ -248,3 +248,41 @@ def test_corrected_model_passes_the_regressor_signal(rng):
         v = ref.step(z, y=[r])
         np.testing.assert_array_equal(cm.step(y, regressor_y=[r]), v)
         x = np.asarray(G.A) @ x + np.asarray(G.B) @ v
+
+
+# -- the whole-run kernel of InputReconstructor.run -------------------------------------
+@pytest.mark.parametrize("kw", [dict(nc=8, nf=6), dict(nc=11, nf=6, delay=3, regress_on="y"),
+                                dict(nc=8, nf=6, delay=2, v_limits=(-1.5, 1.5), lam=0.999),
+                                dict(nc=8, nf=6, delay=1, regress_on="z", Ru=0.01)])
+def test_run_kernel_equals_the_streaming_loop(rng, kw):
+    """fast (one compiled kernel) and the streaming loop: same record, same state after."""
+    G = rc.systems.ch2_nmp()
+    k = np.arange(700)
+    u = 0.63 * np.sin(0.7 * k) + 1.3 * np.sin(0.9 * k)
+    y = ct.forced_response(G, T=k, U=u).outputs + 0.01 * rng.standard_normal(k.size)
+    a, b = rc.InputReconstructor(G, **kw), rc.InputReconstructor(G, **kw)
+    ra, rb = a.run(y[:400], fast=False), b.run(y[:400])
+    for f in ("u_hat", "z", "yhat", "xhat", "theta"):
+        np.testing.assert_allclose(getattr(rb, f), getattr(ra, f), rtol=1e-12, atol=1e-12,
+                                   err_msg=f)
+    np.testing.assert_allclose(b.state_vector(), a.state_vector(), rtol=1e-12, atol=1e-12)
+    # continue without reset (the delay line carries over), then streaming steps; the
+    # recursion amplifies the last-bit differences of the model arithmetic (NumPy
+    # products vs the kernel's loops) a little over 700 samples: 1e-10 is still rounding
+    ra, rb = a.run(y[400:], reset=False, fast=False), b.run(y[400:], reset=False)
+    np.testing.assert_allclose(rb.u_hat, ra.u_hat, rtol=1e-9, atol=1e-10)
+    assert a.k == b.k == 700
+    np.testing.assert_allclose(b.step(y[5]), a.step(y[5]), rtol=1e-9, atol=1e-10)
+
+
+def test_run_kernel_with_known_inputs(rng):
+    G = rc.systems.mp_siso_rd1()
+    Gw = ct.ss(G.A, np.hstack([G.B, [[0.3], [0.1]]]), G.C, [[0.0, 0.5]], dt=True)
+    mc = rc.core.LinearModelCopy(Gw, v_inputs=[0])
+    n = 300
+    w = np.cos(0.2 * np.arange(n))[:, None]
+    y = rng.standard_normal(n)
+    a, b = (rc.InputReconstructor(mc, 3, nf=1, delay=2) for _ in range(2))
+    ra, rb = a.run(y, w, fast=False), b.run(y, w, fast=True)
+    np.testing.assert_allclose(rb.u_hat, ra.u_hat, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(b.state_vector(), a.state_vector(), rtol=1e-12, atol=1e-12)

@@ -25,6 +25,11 @@ est = rc.CorrectedModel(H, rc.RCAC(3, rc.markov_parameters(H, 1)), v_limits=(-1,
 y = np.sin(0.3 * np.arange(80))[None, :, None] * np.array([1.0, 0.5, -1.0])[:, None, None]
 out["cm_batch"] = rc.run_batch(est, y, workers=2).v.tolist()
 out["sim_batch"] = rc.simulate_batch(G, ctl, r[:60], nruns=2, x0=[[0.0, 0.1], [0.2, 0.0]]).u.tolist()
+# MIMO with several RLS rows per step (Rz, Ru matrices): the fused row updates
+m = rc.RCAC(2, np.random.default_rng(3).standard_normal((2, 3, 3)), Ru=0.1 * np.eye(3),
+            Rz=np.diag([1.0, 2.0, 0.5]), lam=0.97)
+out["mimo"] = [m.step(np.sin(0.3 * k + np.arange(3))).tolist() for k in range(40)]
+out["mimo_state"] = m.state_vector().tolist()
 print(json.dumps(out))
 """
 
@@ -37,11 +42,10 @@ def _run(disable):
 
 
 def test_fallback_equals_compiled_path():
+    """Bit for bit: the same source, the same operations in the same order."""
     fast, slow = _run(False), _run(True)
     assert slow["numba"] is False
-    np.testing.assert_allclose(fast["u"], slow["u"], rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(fast["theta"], slow["theta"], rtol=1e-12, atol=1e-12)
-    for key in ("stream", "cm_batch", "sim_batch"):
-        np.testing.assert_allclose(np.concatenate([np.ravel(a) for a in fast[key]]),
-                                   np.concatenate([np.ravel(a) for a in slow[key]]),
-                                   rtol=1e-12, atol=1e-12, err_msg=key)
+    for key in ("u", "theta", "stream", "cm_batch", "sim_batch", "mimo", "mimo_state"):
+        np.testing.assert_array_equal(np.concatenate([np.ravel(a) for a in fast[key]]),
+                                      np.concatenate([np.ravel(a) for a in slow[key]]),
+                                      err_msg=key)

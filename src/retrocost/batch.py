@@ -26,6 +26,7 @@ from .core import _kernels
 from .core._fastpath import (absent, as_c, engine_kernel_ready, engine_structure,
                              warn_windup_batch)
 from .core.lti import as_discrete_ss
+from .errors import DivergenceError
 from .plotting import new_figure
 from .results import SimulationResult
 from .simulate import _simulate_stream
@@ -586,7 +587,7 @@ def run_batch(estimator, y, w=None, *, nruns=None, workers=None,
                 res.yhat[k], res.z[k] = est.yhat, est.z
                 res.theta[k] = est.subsystem.theta
             k = nsteps
-        except ValueError:
+        except (ValueError, DivergenceError):
             if k == 0:
                 raise            # not a run that diverged: an estimator that does not fit
             res.xhat[k] = np.nan

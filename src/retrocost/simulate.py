@@ -7,6 +7,7 @@ import numpy as np
 from ._validation import fail
 from .core._fastpath import as_c, engine_kernel_ready, engine_stop, run_engine_loop
 from .core.lti import as_discrete_ss
+from .errors import DivergenceError
 from .results import SimulationResult
 
 __all__ = ["simulate", "as_signal"]
@@ -168,7 +169,7 @@ def _simulate_stream(ss, controller, R, x, W, Bw, V, limits):
                      else controller.step(z))
                 ua = np.clip(u, *limits)
                 ua_prev = ua
-        except ValueError as exc:
+        except (ValueError, DivergenceError) as exc:
             error = exc
             break
         X[k] = x

@@ -16,6 +16,7 @@ import scipy.signal as sps
 
 from .. import systems
 from ..core.target_filter import TargetFilter
+from ..errors import DivergenceError
 from ..systems.chapter2 import CH2_ZEROS
 from ..methods.estimation.baselines import DirectInversion, GillijnsDeMoorFilter
 from ..methods.estimation.fir_inverse import (_seed_matrices, fir_partial_inverse,
@@ -320,7 +321,7 @@ def _adaptive(ctx: Context, G, title: str, *, nf_scan: bool = False) -> Outcome:
             with np.errstate(all="ignore"):
                 try:
                     e = est.run(y).recon_rel_error_tail(u)
-                except ValueError:            # the loop blew up (z became non-finite)
+                except (ValueError, DivergenceError):     # the loop blew up
                     e = np.inf
             errs.append(e)
             margins.append(_gf_margin(G, est.Nf_used, INPUT_FREQS).min())

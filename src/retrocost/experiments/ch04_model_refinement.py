@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import systems
+from ..errors import DivergenceError
 from ..methods.identification import (ModelRefinement, close_subsystem_loop, output_error_fit,
                                       simulate_ss)
 from ..plotting import new_figure, plot_bode, plot_signals, plot_table
@@ -128,7 +129,7 @@ def mr_smd_impedance(ctx: Context) -> Outcome:
                               lam=SMD_LAM, fit_lam=FIT_LAM, **case.indices)
         try:
             th = alt.run(y, w).theta[-1]
-        except ValueError:          # the model copy's loop went unstable (non-finite z)
+        except (ValueError, DivergenceError):    # the model copy's loop went unstable
             m[f"diverged_nf{nf}"] = 1
             continue
         m[f"diverged_nf{nf}"] = 0

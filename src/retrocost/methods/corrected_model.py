@@ -161,10 +161,11 @@ class CorrectedModel(StreamingBase):
         ``regressor_y`` (see `step`).
 
         With a `LinearModelCopy`, no `regressor_signal` and an `AdaptiveSubsystem`
-        with a `DenseRegressor` (e.g. `RCAC`) the record runs in one compiled kernel
-        (`core._kernels.closed_loop_run`), with the same result to rounding and
-        the same final state as the streaming loop; ``fast=False`` forces the
-        loop, ``fast=True`` requires the kernel.
+        with a `DenseRegressor` (e.g. `RCAC`) the record (and `regressor_y`, if
+        given) runs in one compiled kernel (`core._kernels.closed_loop_run`),
+        with the same result to rounding and the same final state as the
+        streaming loop; ``fast=False`` forces the loop, ``fast=True`` requires
+        the kernel.
         """
         Y = np.asarray(y, dtype=float).reshape(len(y), -1)
         W = None if w is None else np.asarray(w, dtype=float).reshape(len(w), -1)
@@ -177,7 +178,7 @@ class CorrectedModel(StreamingBase):
             raise fail(type(self).__name__, "fast", "None, True or False", fast)
         use_kernel = False
         if fast is None or fast:
-            use_kernel = R is None and self.kernel_ready(Y, W)
+            use_kernel = self.kernel_ready(Y, W, R)
             if fast and not use_kernel:
                 raise fail(type(self).__name__, "fast",
                            "False or None here (the kernel needs a LinearModelCopy, an "
@@ -186,7 +187,7 @@ class CorrectedModel(StreamingBase):
         if reset:
             self.reset()
         if use_kernel:
-            return self._run_kernel(Y, W)
+            return self._run_kernel(Y, W, R)
         n = Y.shape[0]
         out = CorrectedModelResult.empty(n, self._model.ny, self._model.nv, self._model.nx,
                                          self.subsystem.ltheta)
@@ -199,13 +200,18 @@ class CorrectedModel(StreamingBase):
             out.theta[k] = self.subsystem.theta
         return out
 
-    def kernel_ready(self, Y=None, W=None) -> bool:
-        """True if `run` can use the whole-run kernel (for records Y, W if given)."""
+    def kernel_ready(self, Y=None, W=None, R=None) -> bool:
+        """True if `run` can use the whole-run kernel (for records Y, W, regressor_y R if given)."""
         m = self._model
         sub = self.subsystem
         if (type(self).step is not CorrectedModel.step or not isinstance(m, LinearModelCopy)
                 or getattr(self, "regressor_signal", None) is not None
-                or not engine_kernel_ready(sub) or sub.ly != m.ny):
+                or not engine_kernel_ready(sub)):
+            return False
+        if R is None and sub.ly != m.ny:
+            return False
+        if R is not None and (Y is None or R.shape != (Y.shape[0], sub.ly)
+                              or not np.all(np.isfinite(R))):
             return False
         if Y is not None:
             if Y.ndim != 2 or Y.shape[1] != m.ny or not np.all(np.isfinite(Y)):
@@ -228,7 +234,8 @@ class CorrectedModel(StreamingBase):
             return as_c(W), as_c(W @ m.Dw.T), as_c(Y)
         return np.zeros((0, 0)), np.zeros((0, m.ny)), as_c(Y)
 
-    def _run_kernel(self, Y, W) -> "CorrectedModelResult":
+    def _run_kernel(self, Y, W, R=None) -> "CorrectedModelResult":
+        """`run` through `closed_loop_run`; `R` the regressor_y record (or None)."""
         m = self._model
         A, Bv, C, Bw = self.kernel_plant()
         W_k, V_k, R_k = self.kernel_signals(Y, W)
@@ -237,7 +244,8 @@ class CorrectedModel(StreamingBase):
         ua_prev = as_c(self.v).copy()
         done, status, rec = run_engine_loop(self.subsystem, A, Bv, C, Bw, W_k, V_k, R_k, x,
                                             as_c(lo), as_c(hi), self._limits is not None,
-                                            ua_prev, self.k > 0)
+                                            ua_prev, self.k > 0,
+                                            Yr=None if R is None else as_c(R))
         n = Y.shape[0]
         self.k += done
         self.xhat = x
@@ -247,7 +255,8 @@ class CorrectedModel(StreamingBase):
         engine_stop(self.subsystem, status)
         if done < n:
             # the loop became non-finite: the streaming step raises its own error
-            self.step(Y[done], None if W is None else W[done])
+            self.step(Y[done], None if W is None else W[done],
+                      regressor_y=None if R is None else R[done])
             raise fail(type(self).__name__, "y", "a record the model copy can follow",
                        f"a non-finite signal at sample {done}")
         return CorrectedModelResult(np.arange(n, dtype=float), Y.copy(), rec["y"], rec["z"],

@@ -213,7 +213,7 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
         self.k += 1
         return v.copy()
 
-    def run(self, y, w=None, *, reset: bool = True) -> "InputReconstructionResult":
+    def run(self, y, w=None, *, reset: bool = True, fast=None) -> "InputReconstructionResult":
         """Step through a record.
 
         Parameters
@@ -222,6 +222,13 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
         w : array_like, shape (nsteps, nw), optional
         reset : bool
             Reset first (default True).
+        fast : bool, optional
+            None (default): one compiled kernel for the whole record
+            (`core._kernels.closed_loop_run`: the delay line becomes shifted
+            records, the newest measurement the regressor record) when the
+            model is linear and the engine compiled; else the streaming loop.
+            True requires the kernel, False forces the loop. Both give the
+            same result to rounding and leave the same state.
 
         Returns
         -------
@@ -229,10 +236,21 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
             ``res.u_hat[k]`` estimates u(k - delay); ``res.xhat[k]`` is the model
             state before step k, an estimate of x(k - delay).
         """
-        Y = _as_record(type(self).__name__, "y", y, self.ny)
-        W = None if w is None else _as_record(type(self).__name__, "w", w, self.nw)
+        owner = type(self).__name__
+        Y = _as_record(owner, "y", y, self.ny)
+        W = None if w is None else _as_record(owner, "w", w, self.nw)
+        if W is not None and W.shape[0] != Y.shape[0]:
+            raise fail(owner, "w", f"a record of {Y.shape[0]} samples (as y)", f"shape {W.shape}")
+        if fast is not None and not isinstance(fast, (bool, np.bool_)):
+            raise fail(owner, "fast", "None, True or False", fast)
+        use_kernel = (fast is None or fast) and self._kernel_ready(Y, W)
+        if fast and not use_kernel:
+            raise fail(owner, "fast", "False or None here (the kernel needs a linear model and "
+                       "a compiled engine)", fast)
         if reset:
             self.reset()
+        if use_kernel:
+            return self._run_kernel(Y, W)
         n = Y.shape[0]
         res = InputReconstructionResult.empty(n, self.ny, self.nu, self.nx,
                                               self.subsystem.ltheta, self._delay)
@@ -242,6 +260,32 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
             res.z[k], res.yhat[k], res.theta[k] = self.z, self.yhat, self.theta
         res.y[:] = Y
         return res
+
+    def _kernel_ready(self, Y, W) -> bool:
+        if type(self).step is not InputReconstructor.step or (self.nw and W is None):
+            return False
+        return self.corrected.kernel_ready(Y, W, Y if self.regress_on == "y" else None)
+
+    def _run_kernel(self, Y, W) -> "InputReconstructionResult":
+        """`run` in one kernel: y(k - l), w(k - l) as records, y(k) for the regressor."""
+        n, l = Y.shape[0], self._delay
+        Ye = np.concatenate([self._y_hist[::-1], Y])          # Ye[i] = y(i - l)
+        We = None if W is None else np.concatenate([self._w_hist[::-1], W])
+        k0 = self.corrected.k
+        try:
+            cm = self.corrected._run_kernel(Ye[:n], None if We is None else We[:n],
+                                            Y if self.regress_on == "y" else None)
+        finally:
+            done = self.corrected.k - k0           # samples completed (all, unless it raised)
+            if l:
+                self._y_hist = np.ascontiguousarray(Ye[done:done + l][::-1])
+                if self.nw:
+                    self._w_hist = np.ascontiguousarray(We[done:done + l][::-1])
+            if done:
+                self.u_hat = self.corrected.v.copy()
+            self.k += done
+        return InputReconstructionResult(np.arange(n, dtype=float), Y.copy(), cm.v, l, cm.z,
+                                         cm.yhat, cm.xhat, cm.theta)
 
 
 def relative_degree(model, *, x0=None, owner: str = "relative_degree") -> int:
