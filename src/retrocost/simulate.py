@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from ._validation import fail
-from .core._fastpath import as_c, engine_kernel_ready, run_engine_loop
+from .core._fastpath import as_c, engine_kernel_ready, engine_stop, run_engine_loop
 from .core.lti import as_discrete_ss
+from .errors import DivergenceError
 from .results import SimulationResult
 
 __all__ = ["simulate", "as_signal"]
@@ -168,7 +169,7 @@ def _simulate_stream(ss, controller, R, x, W, Bw, V, limits):
                      else controller.step(z))
                 ua = np.clip(u, *limits)
                 ua_prev = ua
-        except ValueError as exc:
+        except (ValueError, DivergenceError) as exc:
             error = exc
             break
         X[k] = x
@@ -196,8 +197,9 @@ def _simulate_kernel(ss, controller, R, x, W, Bw, V, limits) -> SimulationResult
     lo, hi = (np.zeros(m), np.zeros(m)) if limits is None else (as_c(limits[0]), as_c(limits[1]))
     x = as_c(x).copy()
     ua_prev = np.zeros(m)
-    done, rec = run_engine_loop(controller, A, B, C, Bw_k, W_k, V_k, as_c(R), x, lo, hi,
-                                limits is not None, ua_prev, False)
+    done, status, rec = run_engine_loop(controller, A, B, C, Bw_k, W_k, V_k, as_c(R), x, lo,
+                                        hi, limits is not None, ua_prev, False)
+    engine_stop(controller, status)
     if done < nsteps:
         # a non-finite z or u: let the streaming step raise its own error
         y = C @ x + (V[done] if V is not None else 0.0)
