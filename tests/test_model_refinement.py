@@ -58,8 +58,8 @@ def test_parameter_mode_is_the_corrected_model_construction(rng):
     w = 1.0 + 0.5 * rng.standard_normal((n, 1))
     y = 0.5 + 0.1 * rng.standard_normal((n, 1))
     cm = _sdof_construction()
-    mr = rc.ModelRefinement(systems.sdof_compliance(), structure="parameter", Rtheta=1e5,
-                            v_limits=(0.05, 5.0))
+    mr = rc.ModelRefinement(systems.sdof_compliance(), structure="parameter",
+                            parameter_regressor="integrator", Rtheta=1e5, v_limits=(0.05, 5.0))
     for k in range(n):
         v_cm = cm.step(y[k], w[k])
         v_mr = mr.step(y[k], w[k])
@@ -84,8 +84,8 @@ def test_parameter_mode_estimates_a_compliance():
     for k in range(n):
         y[k] = truth.output(x, w[k])
         x = truth.advance(x, [s_true], w[k])
-    mr = rc.ModelRefinement(systems.sdof_compliance(), structure="parameter", Rtheta=1e5,
-                            v_limits=(0.05, 5.0))
+    mr = rc.ModelRefinement(systems.sdof_compliance(), structure="parameter",
+                            parameter_regressor="integrator", Rtheta=1e5, v_limits=(0.05, 5.0))
     res = mr.run(y, w)
     assert res.estimates.min() >= 0.05 and res.estimates.max() <= 5.0
     assert abs(res.estimates[-1, 0] - s_true) < 1e-3 * s_true     # converged (exact model class)
@@ -96,7 +96,8 @@ def test_parameter_mode_linear_unknown_constant_input():
     """A linear model whose adaptive input is an unknown constant load."""
     G = systems.mp_siso_rd1()
     y = ct.forced_response(G, T=np.arange(800), U=0.7 * np.ones(800)).outputs
-    mr = rc.ModelRefinement(G, structure="parameter", Rtheta=1e-2)
+    mr = rc.ModelRefinement(G, structure="parameter", parameter_regressor="integrator",
+                            Rtheta=1e-2)
     res = mr.run(y)
     assert abs(res.estimates[-1, 0] - 0.7) < 1e-3
     np.testing.assert_allclose(mr.predict(None, [0.7], nsteps=800)[:, 0], y, atol=1e-12)
@@ -207,7 +208,7 @@ def test_bad_settings_name_the_argument():
         rc.ModelRefinement(systems.sdof_compliance(), 1, structure="iir")
     with pytest.raises(ValueError, match="`theta_limits`"):
         rc.ModelRefinement(systems.sdof_compliance(), structure="parameter",
-                           theta_limits=(0, 1))
+                           theta_limits=(0, 1), v_limits=(0, 1))
     with pytest.raises(ValueError, match="`theta_limits`"):
         rc.ModelRefinement(G, 2, structure="gain", theta_limits=(1.0, 0.0), **idx)
     with pytest.raises(ValueError, match="`y0_outputs`"):
@@ -245,9 +246,10 @@ test_protocol = protocol_suite({
         lambda: rc.ModelRefinement(*_first_order_case()[:1], 2, structure="fir", order=2,
                                    k0=1, **_first_order_case()[1]),
         lambda: _stream(30, 1, 1)),
-    "ModelRefinement-parameter": (
+    "ModelRefinement-parameter-integrator": (
         lambda: rc.ModelRefinement(systems.sdof_compliance(), structure="parameter",
-                                   Rtheta=1e5, v_limits=(0.05, 5.0)),
+                                   parameter_regressor="integrator", Rtheta=1e5,
+                                   v_limits=(0.05, 5.0)),
         lambda: _stream(30, 1, 1)),
 })
 

@@ -18,12 +18,26 @@ corrected-model loop (`CorrectedModel`) with the retrospective-cost engine
    model copy, Phi(k-1), to the reconstructed signal v_rec(k-1), and projected
    onto the physical bounds `theta_limits`. These are the estimates.
 
-For static parameter estimation (``structure="parameter"``) the adaptive signal
-*is* the parameter vector: nc = 0 with an integrator, G_f = 1 by default, and
-the construction is exactly ``CorrectedModel(model, AdaptiveSubsystem(
-DenseRegressor(0, nv, ny, ny, k0, integrator=True), Nf, ...), v_limits=...)``,
-accepting a `NonlinearModelCopy` (battery, thermosphere) as well as a linear
-model with unknown constant inputs.
+For static parameters (``structure="parameter"``) the adaptive signal *is*
+the parameter vector of a known model x(k+1) = f(x, v, w), yhat = h(x, w) (a
+`NonlinearModelCopy`, a `CompiledModelCopy`, or a linear model whose `v_inputs`
+are unknown constant inputs), with no fit stage:
+``CorrectedModel(model, AdaptiveSubsystem(IdentityRegressor(nv, ny),
+SensitivityFilter(nf, ...), ...), v_limits=bounds)``. The identity regressor
+makes v(k) = theta(k) (theta0 is the starting estimate), and the target filter
+is recomputed every step from the model copy's sensitivity to its parameters,
+linearized along its own trajectory at the applied estimates
+(`parameter_sensitivity`): the retrospective cost fits theta so that the
+residual would vanish had the recent parameters been theta. The older
+construction of retrospective-cost parameter estimation, nc = 0 with an
+integrator and a fixed G_f (``parameter_regressor="integrator"``), is kept:
+``CorrectedModel(model, AdaptiveSubsystem(DenseRegressor(0, nv, ny, ny, k0,
+integrator=True), Nf, ...), v_limits=...)``, bit for bit.
+
+Whole runs: `ModelRefinement.run` runs a record in one compiled kernel when it
+can (a `CompiledModelCopy` or a linear model for a parameter; any linear
+structure, through the engine's closed-loop kernel plus the fit replayed over
+its records), with the same results as the streaming loop; `predict` likewise.
 """
 
 from __future__ import annotations
@@ -33,17 +47,27 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ..._validation import as_weight, check_int, check_lam, fail
+from ..._validation import as_finite_vector, as_weight, check_int, check_lam, fail
+from ...core import _kernels as K
+from ...core._fastpath import (as_c, engine_kernel_ready, engine_stop, finish_engine,
+                               run_engine_loop)
 from ...core._kernels import rls_rows_update
 from ...core.adaptive_subsystem import AdaptiveSubsystem
 from ...core.base import StreamingBase
+from ...core.compiled_model import CompiledModelCopy
 from ...core.lti import DiscreteSS, as_discrete_ss, markov_parameters
 from ...core.model_copy import LinearModelCopy, NonlinearModelCopy, as_model_copy
 from ...core.regressors import DenseRegressor
+from ...core.target_filter import TargetFilter
 from ...plotting import new_figure, plot_signals
 from ..corrected_model import CorrectedModel, CorrectedModelResult, CorrectedModelView
+from .parameter_sensitivity import (IdentityRegressor, SensitivityFilter, average_residual,
+                                    output_jacobian, state_jacobians)
 from .subsystem import (STRUCTURES, SubsystemStructure, close_subsystem_loop,
                         closed_loop_arrays, simulate_ss)
+
+#: Regressors of the parameter structure.
+PARAMETER_REGRESSORS = ("identity", "integrator")
 
 __all__ = ["ModelRefinement", "ModelRefinementResult", "LinearOutputMap"]
 
@@ -76,13 +100,17 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
     model : control.LTI, (A, B, C, D), LinearModelCopy or NonlinearModelCopy
         The known model. For the linear structures a linear system with inputs
         [v, w] and outputs [y, y0] (selected by the index arguments); for
-        ``structure="parameter"`` any model copy, or a linear system whose
-        `v_inputs` are unknown constant inputs.
+        ``structure="parameter"`` any model copy (a `CompiledModelCopy` runs
+        whole records in one kernel), or a linear system whose `v_inputs` are
+        unknown constant inputs.
     Nf : array_like, int, TargetFilter or None
-        Target filter numerators (nf, ny, nv). An int n means the first n Markov
-        parameters of the known model from v to y (for a nonlinear model, of its
-        linearization at x = 0). None: G_f = 1 for ``structure="parameter"``
-        (ny = nv = 1); required otherwise.
+        Target filter. Linear structures: numerators (nf, ny, nv), or an int n,
+        the first n Markov parameters of the known model from v to y
+        (required). Parameter: None (default) or an int n means G_f recomputed
+        every step from the model's sensitivity along its trajectory
+        (`SensitivityFilter` with n taps, default 1: d yhat / d theta itself);
+        numerators give a fixed G_f. With ``parameter_regressor="integrator"``
+        None means G_f = 1 (ny = nv = 1), the classical estimator.
     structure : {"iir", "fir", "gain", "parameter"}
         Parameterization of the unknown subsystem: an IIR or FIR subsystem of
         order `order`, a static gain v = K y0, or a static parameter vector
@@ -91,8 +119,18 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         Order n of an FIR or IIR subsystem (default 1); not used by the others.
     k0 : {0, 1}, optional
         Delay of the newest input tap of the subsystem (default 0: exactly
-        proper); for ``structure="parameter"`` the regressor's k0 (default 1,
-        the integrator g(k) = sum_{i<k} z(i), as `DenseRegressor`).
+        proper); for the integrator regressor of a parameter its k0 (default 1,
+        g(k) = sum_{i<k} z(i), as `DenseRegressor`).
+    parameter_regressor : {"identity", "integrator"}
+        ``structure="parameter"`` only: Phi(k) = I, so v = theta and `theta0` is
+        the starting estimate (default); or nc = 0 with the integrator,
+        v(k) = theta(k) g(k) (retrospective-cost parameter estimation of the
+        literature: every parameter moves along theta per output, and the
+        estimates start at 0).
+    z_average : int
+        ``structure="parameter"`` only: the engine sees the average of the last
+        `z_average` residuals, with its target filter averaged the same way
+        (default 1: no averaging).
     v_inputs, w_inputs : sequence of int, optional
         Model inputs driven by the subsystem (or the parameters) and known inputs
         (see `LinearModelCopy`; default: all inputs are v).
@@ -101,7 +139,8 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         structures; y0_outputs required, y_outputs default to the others).
     Rtheta, Rz, Ru, lam, hold, theta0
         Engine settings (see `AdaptiveSubsystem`); theta0 is also the prior mean
-        of the fit.
+        of the fit, and for a parameter (identity regressor) the starting
+        estimate and the prior mean.
     fit_lam : float
         Forgetting factor of the fit, in (0, 1].
     fit_Rtheta : float or ndarray (ntheta, ntheta)
@@ -109,12 +148,13 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
     fit_hold : int
         Steps before the fit starts (skips the reconstruction's transient).
     theta_limits : tuple (low, high), optional
-        Physical bounds on the estimates of a linear structure (scalars or
-        arrays of length ntheta, +-inf allowed): the fitted parameters are
-        clipped to them.
+        Physical bounds on the estimates (scalars or arrays of length ntheta,
+        +-inf allowed). Linear structures: the fitted parameters are clipped to
+        them. Parameter: the applied estimates are (the same as `v_limits`).
     v_limits : tuple (low, high), optional
         Bounds on the adaptive signal (as `CorrectedModel`): for
-        ``structure="parameter"`` these are the bounds on the estimates.
+        ``structure="parameter"`` these are the bounds on the estimates (give
+        `theta_limits` or `v_limits`, not both).
     x0 : array_like (nx,), optional
         Initial state of the model copy.
 
@@ -122,6 +162,13 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
     ----------
     estimates : ndarray (ntheta,)
         Current estimates: the clipped fit (linear structures) or v(k) (parameter).
+    bounds : tuple (low, high) or None
+        The bounds on the estimates (`theta_limits`, or `v_limits` for a parameter).
+    initial_estimates : ndarray (ntheta,)
+        Where the estimates start: theta0 (zeros when not given), zeros for the
+        integrator regressor.
+    z : ndarray (ny,)
+        Residual yhat - y of the last step (before any averaging).
     theta_fit, P_fit : ndarray
         Unclipped recursive least-squares fit and its covariance.
     v_rec : ndarray (nv,)
@@ -151,11 +198,13 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
     True
     """
 
-    _state_attrs = ("theta_fit", "P_fit", "estimates", "v_rec", "y0hat", "k", "_Phi_prev")
+    _state_attrs = ("theta_fit", "P_fit", "estimates", "v_rec", "y0hat", "k", "_Phi_prev",
+                    "_z", "_zhist")
     _state_children = ("loop",)
     _loop_attr = "loop"
 
     def __init__(self, model, Nf=None, *, structure="iir", order=None, k0=None,
+                 parameter_regressor="identity", z_average=1,
                  v_inputs=None, w_inputs=None, y_outputs=None, y0_outputs=None,
                  Rtheta=1.0, Rz=1.0, Ru=0.0, lam=1.0, hold=0, theta0=None,
                  fit_lam=0.999, fit_Rtheta=1e-6, fit_hold=0, theta_limits=None,
@@ -166,6 +215,8 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         self.structure = structure
         self.order = order
         self.k0 = k0
+        self.parameter_regressor = parameter_regressor
+        self.z_average = z_average
         self.v_inputs = v_inputs
         self.w_inputs = w_inputs
         self.y_outputs = y_outputs
@@ -192,10 +243,12 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
 
     # -- settings -------------------------------------------------------
     def _setup_parameter(self, owner):
-        for name in ("y_outputs", "y0_outputs", "order", "theta_limits"):
+        for name in ("y_outputs", "y0_outputs", "order"):
             if getattr(self, name) is not None:
-                hint = "; bound the parameters with `v_limits`" if name == "theta_limits" else ""
-                raise fail(owner, name, f"None for structure='parameter'{hint}", getattr(self, name))
+                raise fail(owner, name, "None for structure='parameter'", getattr(self, name))
+        if self.theta_limits is not None and self.v_limits is not None:
+            raise fail(owner, "theta_limits", "None when `v_limits` is given (both bound the "
+                       "parameters of structure='parameter')", self.theta_limits)
         if isinstance(self.model, (LinearModelCopy, NonlinearModelCopy)):
             if self.v_inputs is not None or self.w_inputs is not None:
                 raise fail(owner, "v_inputs", "None when `model` is a model copy (it has its own)",
@@ -203,12 +256,50 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
             mc = self.model
         else:
             mc = as_model_copy(self.model, owner, v_inputs=self.v_inputs, w_inputs=self.w_inputs)
-        k0 = 1 if self.k0 is None else self.k0
-        regressor = DenseRegressor(0, mc.nv, mc.ny, mc.ny, k0, True, owner=owner)
+        kind = self.parameter_regressor
+        if not isinstance(kind, str) or kind not in PARAMETER_REGRESSORS:
+            raise fail(owner, "parameter_regressor", "'identity' or 'integrator'", kind)
+        self._navg = check_int(owner, "z_average", self.z_average, minimum=1)
+        if kind == "identity":
+            if self.k0 is not None:
+                raise fail(owner, "k0", "None for the identity regressor (Phi = I)", self.k0)
+            regressor = IdentityRegressor(mc.nv, mc.ny, owner=owner)
+        else:
+            k0 = 1 if self.k0 is None else self.k0
+            regressor = DenseRegressor(0, mc.nv, mc.ny, mc.ny, k0, True, owner=owner)
         self._structure = None
         self._mc = mc
-        self._init_loop(owner, regressor, None)
+        # the compiled form of the model copy (whole runs), when there is one
+        self._kmc = (mc if isinstance(mc, CompiledModelCopy) else
+                     CompiledModelCopy.from_linear(mc) if isinstance(mc, LinearModelCopy)
+                     else None)
+        self._init_loop(owner, regressor, None, bounds=(self.theta_limits
+                                                       if self.theta_limits is not None
+                                                       else self.v_limits))
         self.ntheta = mc.nv
+        self._limits = None
+
+    def _parameter_filter(self, owner):
+        """G_f of a parameter: the sensitivity filter (None or an int) or fixed numerators."""
+        mc, Nf = self._mc, self.Nf
+        if Nf is None and self.parameter_regressor == "integrator":
+            if not mc.ny == mc.nv == 1:
+                raise fail(owner, "Nf", "given for the integrator regressor unless ny = nv = 1 "
+                           "(then G_f = 1)", None)
+            Nf = np.ones(1)
+        if Nf is None or (isinstance(Nf, (int, np.integer)) and not isinstance(Nf, bool)):
+            n = 1 if Nf is None else check_int(owner, "Nf", Nf, minimum=1)
+            self._online = True
+            return SensitivityFilter(n, mc.nx, mc.nv, mc.ny, z_average=self._navg, owner=owner)
+        self._online = False
+        N = TargetFilter(Nf, owner=owner).Nf if not isinstance(Nf, TargetFilter) else Nf.Nf
+        if self._navg == 1:
+            return Nf
+        n = self._navg
+        out = np.zeros((N.shape[0] + n - 1,) + N.shape[1:])
+        for j in range(n):                      # the box average of the rows, fixed filter
+            out[j:j + N.shape[0]] += N / n
+        return out
 
     def _setup_subsystem(self, owner):
         if isinstance(self.model, (LinearModelCopy, NonlinearModelCopy)):
@@ -257,27 +348,46 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
                 raise fail(owner, "theta_limits", "(low, high) with low <= high", self.theta_limits)
             self._limits = (lo, hi)
 
-    def _init_loop(self, owner, regressor, y0map):
-        Nf = self._target_filter(owner)
+    def _init_loop(self, owner, regressor, y0map, bounds=None):
+        Nf = (self._target_filter(owner) if self.structure != "parameter"
+              else self._parameter_filter(owner))
         engine = AdaptiveSubsystem(regressor, Nf, Rtheta=self.Rtheta, Rz=self.Rz, Ru=self.Ru,
                                    lam=self.lam, hold=self.hold, theta0=self.theta0)
-        self.loop = CorrectedModel(self._mc, engine, x0=self.x0, v_limits=self.v_limits,
+        if self.structure != "parameter":
+            bounds = self.v_limits
+            self._online, self._navg = False, 1
+        self.loop = CorrectedModel(self._mc, engine, x0=self.x0, v_limits=bounds,
                                    regressor_signal=y0map)
         self._theta_fit0 = engine._theta0.copy()
 
     def _target_filter(self, owner):
         mc, Nf = self._mc, self.Nf
         if Nf is None:
-            if self.structure == "parameter" and mc.ny == mc.nv == 1:
-                return np.ones(1)
             raise fail(owner, "Nf", "given (numerators, or an int: that many Markov parameters "
                        "of the known model from v to y)", None)
         if isinstance(Nf, (int, np.integer)) and not isinstance(Nf, bool):
             n = check_int(owner, "Nf", Nf, minimum=1)
-            if isinstance(mc, LinearModelCopy):
-                return markov_parameters((mc.A, mc.Bv, mc.C, np.zeros((mc.ny, mc.nv))), n)
-            return mc.markov_parameters(n)
+            return markov_parameters((mc.A, mc.Bv, mc.C, np.zeros((mc.ny, mc.nv))), n)
         return Nf
+
+    @property
+    def bounds(self):
+        """(low, high) arrays bounding the estimates, or None."""
+        if self._structure is not None:
+            return self._limits
+        return self.loop._limits
+
+    @property
+    def initial_estimates(self) -> np.ndarray:
+        """The estimates before the first step: theta0 (zeros for the integrator)."""
+        if self.structure == "parameter" and self.parameter_regressor == "integrator":
+            return np.zeros(self.ntheta)
+        return self._theta_fit0.copy()
+
+    @property
+    def z(self) -> np.ndarray:
+        """Residual yhat - y of the last step, (ny,) (the engine may see its average)."""
+        return self._z
 
     # -- state ----------------------------------------------------------
 
@@ -299,6 +409,8 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         self.y0hat = np.zeros(self._structure.ny0 if self._structure is not None else 0)
         self.k = 0
         self._Phi_prev = np.zeros((nv, eng.ltheta))
+        self._z = self.loop.z.copy()
+        self._zhist = np.zeros((self._navg if self._navg > 1 else 0, self._mc.ny))
 
     def _clip(self, theta):
         return theta.copy() if self._limits is None else np.clip(theta, *self._limits)
@@ -319,31 +431,87 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         estimates : ndarray (ntheta,)
             v(k) for ``structure="parameter"``; the clipped fit otherwise.
         """
+        if self._structure is None:
+            return self._step_parameter(y, w)
         eng = self.loop.subsystem
         Phi_prev = eng.Phi.copy()                 # Phi(k-1), read before the step
         v = self.loop.step(y, w)                  # validates y and w before any update
-        if self._structure is None:
-            self.estimates = v
-            self.v_rec = Phi_prev @ eng.theta
-        else:
-            self.y0hat = eng.regressor.yh[0].copy()
-            self.v_rec = Phi_prev @ eng.theta     # retrospective reconstruction of v(k-1)
-            if self.k >= max(1, self.fit_hold):
-                rls_rows_update(self.theta_fit, self.P_fit, Phi_prev, self.v_rec, self._fit_lam)
-            self.estimates = self._clip(self.theta_fit)
+        self.y0hat = eng.regressor.yh[0].copy()
+        self.v_rec = Phi_prev @ eng.theta         # retrospective reconstruction of v(k-1)
+        if self.k >= max(1, self.fit_hold):
+            rls_rows_update(self.theta_fit, self.P_fit, Phi_prev, self.v_rec, self._fit_lam)
+        self.estimates = self._clip(self.theta_fit)
         self._Phi_prev = Phi_prev
+        self._z = self.loop.z.copy()
         self.k += 1
         return self.estimates.copy()
 
-    def run(self, y, w=None, *, reset: bool = True) -> "ModelRefinementResult":
-        """Step through a record; y (nsteps, ny), w (nsteps, nw)."""
+    def _step_parameter(self, y, w):
+        """The parameter step: sensitivity filter around the shared loop (module docstring)."""
+        owner = type(self).__name__
+        loop, mc = self.loop, self._mc
+        eng = loop.subsystem
+        y = as_finite_vector(owner, "y", y, mc.ny)
+        if mc.nw:
+            if w is None:
+                raise fail(owner, "w", f"given each step (the model has {mc.nw} known inputs)",
+                           None)
+            w = as_finite_vector(owner, "w", w, mc.nw)
+        else:
+            w = None
+        x = loop.xhat
+        yhat = mc.output(x, w)
+        z = yhat - y
+        if self._online:
+            eng.target_filter.set_output_jacobian(output_jacobian(mc, x, loop.v, w))
+        Phi_prev = eng.Phi.copy()
+        if self._navg > 1:
+            zh = self._zhist.copy()               # committed after the step succeeded
+            zbar = np.empty(mc.ny)
+            average_residual(z, zh, zbar)
+            v = loop.step(yhat - zbar, w)         # the engine sees zbar
+            self._zhist = zh
+        else:
+            v = loop.step(y, w)
+        if self._online:
+            eng.target_filter.advance(*state_jacobians(mc, x, v, w))
+        self.estimates = v
+        self.v_rec = Phi_prev @ eng.theta
+        self._Phi_prev = Phi_prev
+        self._z = z
+        self.k += 1
+        return self.estimates.copy()
+
+    def run(self, y, w=None, *, reset: bool = True, fast=None) -> "ModelRefinementResult":
+        """Step through a record; y (nsteps, ny), w (nsteps, nw).
+
+        The record runs in one compiled kernel when the model allows it
+        (`kernel_ready`): a parameter of a `CompiledModelCopy` or of a linear
+        model, or a linear structure (the engine's closed-loop kernel, then the
+        fit over its records), with the same results to rounding and the same
+        final state as the streaming loop. ``fast=False`` forces the loop,
+        ``fast=True`` requires the kernel.
+        """
+        owner = type(self).__name__
         Y = np.asarray(y, dtype=float).reshape(len(y), -1)
         W = None if w is None else np.asarray(w, dtype=float).reshape(len(w), -1)
         if W is not None and W.shape[0] != Y.shape[0]:
-            raise fail(type(self).__name__, "w", f"as long as y ({Y.shape[0]} samples)",
-                       f"shape {W.shape}")
+            raise fail(owner, "w", f"as long as y ({Y.shape[0]} samples)", f"shape {W.shape}")
+        if fast is not None and not isinstance(fast, (bool, np.bool_)):
+            raise fail(owner, "fast", "None, True or False", fast)
+        use_kernel = False
+        if fast is None or fast:
+            use_kernel = self.kernel_ready(Y, W)
+            if fast and not use_kernel:
+                raise fail(owner, "fast", "False or None here (the kernel needs a "
+                           "CompiledModelCopy or a linear model, the library's engine and "
+                           "finite records of the right shape)", fast)
         if reset:
             self.reset()
+        if use_kernel:
+            if self._structure is None:
+                return self._run_parameter_kernel(Y, W)
+            return self._run_subsystem_kernel(Y, W)
         n = Y.shape[0]
         mc = self._mc
         eng = self.loop.subsystem
@@ -355,11 +523,143 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
             base.xhat[k] = self.loop.xhat
             est[k] = self.step(Y[k], None if W is None else W[k])
             base.v[k] = self.loop.v
-            base.y[k], base.yhat[k], base.z[k] = Y[k], self.loop.yhat, self.loop.z
+            base.y[k], base.yhat[k], base.z[k] = Y[k], self.loop.yhat, self._z
             base.theta[k] = eng.theta
             vrec[k] = self.v_rec
             y0h[k] = self.y0hat
         return ModelRefinementResult(**base.__dict__, estimates=est, v_rec=vrec, y0hat=y0h)
+
+    def kernel_ready(self, Y=None, W=None) -> bool:
+        """True if `run` can use a whole-run kernel (for records Y, W if given)."""
+        if type(self).step is not ModelRefinement.step:
+            return False
+        sub = self.loop.subsystem
+        if type(sub).step is not AdaptiveSubsystem.step or sub._diverged is not None:
+            return False
+        if self._structure is None:
+            if self._kmc is None or not isinstance(sub.regressor, (IdentityRegressor,
+                                                                   DenseRegressor)):
+                return False
+            if isinstance(sub.regressor, DenseRegressor) and sub._spec is None:
+                return False
+        elif not engine_kernel_ready(sub):
+            return False
+        mc = self._mc
+        if Y is not None:
+            if Y.ndim != 2 or Y.shape[1] != mc.ny or not np.all(np.isfinite(Y)):
+                return False
+            if mc.nw and (W is None or W.shape != (Y.shape[0], mc.nw)
+                          or not np.all(np.isfinite(W))):
+                return False
+        return True
+
+    def _run_parameter_kernel(self, Y, W):
+        from ._mr_kernels import ST_NUMERATORS, parameter_run
+
+        loop, mc = self.loop, self._mc
+        eng = loop.subsystem
+        n, ny, nx, nv, lt = Y.shape[0], mc.ny, mc.nx, mc.nv, eng.ltheta
+        f, jac, out_fn, outjac, p, dt, substeps = self._kmc.kernels
+        W_k = as_c(W) if mc.nw else np.zeros((n, 0))
+        lo, hi = loop._limits if loop._limits is not None else (np.zeros(nv), np.zeros(nv))
+        if self._online:
+            views = eng._views
+            M, R, Cm = views["target_filter.M"], views["target_filter.R"], views["target_filter.C"]
+            Nbuf, Nhist = views["target_filter.N"], views["target_filter.Nhist"]
+        else:
+            M, R, Cm = np.zeros((1, nx, nv)), np.zeros((nx, nv)), np.zeros((ny, nx))
+            Nbuf, Nhist = np.zeros((1, ny, nv)), np.zeros((1, 1, ny, nv))
+        x = as_c(loop.xhat).copy()
+        v_prev = as_c(loop.v).copy()
+        zhist = (self._zhist.copy() if self._navg > 1 else np.zeros((1, ny)))
+        rec = {name: np.zeros((n, size)) for name, size in
+               (("x", nx), ("yhat", ny), ("z", ny), ("v", nv), ("theta", lt), ("vrec", nv))}
+        zlast = np.zeros(ny)
+        Phi_prev = np.zeros((nv, lt))
+        done, status = parameter_run(
+            f, jac, out_fn, outjac, p, float(dt), int(substeps), eng._mem, eng._lay, as_c(Y),
+            W_k, x, v_prev, as_c(lo), as_c(hi), loop._limits is not None, loop.k > 0,
+            bool(self._online), M, R, Cm, Nbuf, Nhist, zhist, rec["x"], rec["yhat"], rec["z"],
+            rec["v"], rec["theta"], rec["vrec"], np.zeros((nx, nx)), np.zeros((nx, nv)), zlast,
+            Phi_prev)
+        done, status = int(done), int(status)
+        finish_engine(eng)
+        loop.k += done
+        self.k += done
+        loop.xhat = x
+        if done:
+            loop.yhat = rec["yhat"][done - 1].copy()
+            loop.z = zlast.copy()
+            loop.v = v_prev.copy()
+            self.estimates = v_prev.copy()
+            self.v_rec = rec["vrec"][done - 1].copy()
+            self._z = rec["z"][done - 1].copy()
+            self._Phi_prev = Phi_prev
+            if self._navg > 1:
+                self._zhist = zhist
+        engine_stop(eng, status)
+        if done < n:
+            # the streaming step at the failing sample raises its own error
+            self.step(Y[done], None if W is None else W[done])
+            rule = ("numerators within the divergence bound" if status == ST_NUMERATORS
+                    else "a record the model copy can follow")
+            raise fail(type(self).__name__, "y", rule, f"a non-finite signal at sample {done}")
+        return ModelRefinementResult(
+            np.arange(n, dtype=float), Y.copy(), rec["yhat"], rec["z"], rec["v"], rec["x"],
+            rec["theta"], estimates=rec["v"].copy(), v_rec=rec["vrec"], y0hat=np.zeros((n, 0)))
+
+    def _run_subsystem_kernel(self, Y, W):
+        from ._mr_kernels import subsystem_fit
+
+        loop = self.loop
+        eng = loop.subsystem
+        m = loop._model
+        n = Y.shape[0]
+        A, Bv, C, Bw = loop.kernel_plant()
+        W_k, V_k, R_k = loop.kernel_signals(Y, W)
+        lo, hi = loop._limits if loop._limits is not None else (np.zeros(m.nv), np.zeros(m.nv))
+        G = self._G
+        Cr = as_c(G.C[self._y0])
+        Dr = as_c(G.D[np.ix_(self._y0, self._w)])
+        x = as_c(loop.xhat).copy()
+        ua_prev = as_c(loop.v).copy()
+        Phi0 = eng.Phi.copy()
+        k_first = self.k
+        done, status, rec = run_engine_loop(eng, A, Bv, C, Bw, W_k, V_k, R_k, x, as_c(lo),
+                                            as_c(hi), loop._limits is not None, ua_prev,
+                                            loop.k > 0, Cr=Cr, Dr=Dr if m.nw else None,
+                                            record_phi=True)
+        loop.k += done
+        loop.xhat = x
+        est = np.zeros((n, self.ntheta))
+        vrec = np.zeros((n, m.nv))
+        lo_f, hi_f = self._limits if self._limits is not None else (np.zeros(self.ntheta),
+                                                                     np.zeros(self.ntheta))
+        subsystem_fit(rec["phi"][:done], rec["theta"][:done], eng._S, Phi0, self.theta_fit,
+                      self.P_fit, self._fit_lam, k_first, max(1, self.fit_hold), as_c(lo_f),
+                      as_c(hi_f), self._limits is not None, est[:done], vrec[:done])
+        self.k += done
+        # y0hat(k) = C0 xhat(k) + D0w w(k), as the regressor stored it
+        y0h = rec["x"] @ Cr.T
+        if m.nw:
+            y0h += W_k @ Dr.T
+        if done:
+            loop.yhat, loop.z = rec["y"][done - 1].copy(), rec["z"][done - 1].copy()
+            loop.v = ua_prev.copy()
+            self.estimates = est[done - 1].copy()
+            self.v_rec = vrec[done - 1].copy()
+            self.y0hat = eng.regressor.yh[0].copy()
+            self._z = loop.z.copy()
+            self._Phi_prev = (rec_phi_matrix(eng, rec["phi"][done - 2]) if done > 1
+                              else Phi0)
+        engine_stop(eng, status)
+        if done < n:
+            self.step(Y[done], None if W is None else W[done])
+            raise fail(type(self).__name__, "y", "a record the model copy can follow",
+                       f"a non-finite signal at sample {done}")
+        return ModelRefinementResult(np.arange(n, dtype=float), Y.copy(), rec["y"], rec["z"],
+                                     rec["u_applied"], rec["x"], rec["theta"], estimates=est,
+                                     v_rec=vrec, y0hat=y0h)
 
     # -- the refined model ----------------------------------------------
     def _theta(self, theta):
@@ -435,6 +735,12 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
             xs = np.concatenate([x, np.zeros(A.shape[0] - x.size)])
             return simulate_ss((A, B, C, D), W, xs)
         Y = np.empty((W.shape[0], mc.ny))
+        if self._kmc is not None and np.all(np.isfinite(W)):
+            from ._mr_kernels import free_run
+            f, _, out_fn, _, p, dt, substeps = self._kmc.kernels
+            free_run(f, out_fn, p, float(dt), int(substeps), as_c(x).copy(), as_c(th),
+                     as_c(W) if mc.nw else np.zeros((W.shape[0], 0)), Y)
+            return Y
         for k in range(W.shape[0]):
             wk = W[k] if mc.nw else None
             Y[k] = mc.output(x, wk)
@@ -444,6 +750,11 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
     def _dt(self):
         dt = self._G.dt
         return True if dt == 1.0 else dt
+
+
+def rec_phi_matrix(eng, phi) -> np.ndarray:
+    """Phi of a recorded phi through the engine's structure map."""
+    return eng.regressor.Phi_of(phi)
 
 
 def _indices(owner, name, value, n):
