@@ -39,7 +39,8 @@ from .._validation import check_int, check_real, fail
 from . import _kernels
 from .model_copy import LinearModelCopy, NonlinearModelCopy
 
-__all__ = ["CompiledModelCopy", "model_function", "typed_jit", "MODEL_FUNCTION_KINDS",
+__all__ = ["CompiledModelCopy", "FunctionPointer", "model_function", "typed_jit",
+           "MODEL_FUNCTION_KINDS",
            "discrete_step", "discrete_jacobians", "rk4_step", "rk4_jacobians"]
 
 #: The four functions of a compiled model copy and their arguments.
@@ -101,6 +102,39 @@ def model_function(kind: str):
             return _kernels._numba.njit(_SIGS[kind], cache=True, nogil=True)(func)
         return func
     return wrap
+
+
+if _kernels.NUMBA_ENABLED:  # pragma: no cover - exercised by the two CI jobs
+    from numba.core.types import WrapperAddressProtocol as _WAP
+else:  # pragma: no cover
+    _WAP = object
+
+
+class FunctionPointer(_WAP):
+    """A compiled model function as a numba first-class function (its address cached).
+
+    Implements numba's wrapper-address protocol for one of the four signatures
+    of `model_function`; calling it from Python calls the function.
+    """
+
+    def __init__(self, fn, kind: str):
+        self.fn, self.kind = fn, kind
+        self._addr = None
+
+    def __wrapper_address__(self) -> int:
+        if self._addr is None:
+            from numba.experimental.function_type import _get_wrapper_address
+            self._addr = _get_wrapper_address(self.fn, _SIGS[self.kind])
+        return self._addr
+
+    def signature(self):
+        return _SIGS[self.kind]
+
+    def __call__(self, *args):
+        return self.fn(*args)
+
+    def __reduce__(self):
+        return (FunctionPointer, (self.fn, self.kind))
 
 
 def _check_function(owner, name, fn):
@@ -175,13 +209,15 @@ class CompiledModelCopy(NonlinearModelCopy):
 
     @property
     def kernels(self) -> tuple:
-        return (self.f_fn, self.jacobians_fn, self.output_fn, self.output_jacobian_fn,
-                self.params, 0.0 if self.dt is None else self.dt, self.substeps)
+        return (self.pointer("f"), self.pointer("jacobians"), self.pointer("output"),
+                self.pointer("output_jacobian"), self.params,
+                0.0 if self.dt is None else self.dt, self.substeps)
 
-    # the NonlinearModelCopy maps, through the compiled functions
+    # the NonlinearModelCopy maps, through the compiled functions (the kernels'
+    # `discrete_step` / `discrete_jacobians`, so every path computes the same numbers)
     def _f(self, x, v, w):
         out = np.empty(self.nx)
-        discrete_step(self.f_fn, _c(x), _c(v), _c(w), self.params,
+        discrete_step(self.pointer("f"), _c(x), _c(v), _c(w), self.params,
                       0.0 if self.dt is None else self.dt, self.substeps, out)
         return out
 
@@ -195,10 +231,31 @@ class CompiledModelCopy(NonlinearModelCopy):
         B = np.empty((self.nx, self.nv))
         C = np.empty((self.ny, self.nx))
         x, w = _c(x), _c(w)
-        discrete_jacobians(self.f_fn, self.jacobians_fn, x, _c(v), w, self.params,
-                           0.0 if self.dt is None else self.dt, self.substeps, A, B)
+        discrete_jacobians(self.pointer("f"), self.pointer("jacobians"), x, _c(v), w,
+                           self.params, 0.0 if self.dt is None else self.dt, self.substeps,
+                           A, B)
         self.output_jacobian_fn(x, w, self.params, C)
         return A, B, C
+
+    def pointer(self, kind: str):
+        """The function `kind` as a typed function pointer for compiled callers.
+
+        With numba, a `FunctionPointer` (its address looked up once): passing a
+        compiled function itself to a compiled caller from Python makes numba
+        look the address up on every call (about 0.3 ms). Without numba, the
+        function itself.
+        """
+        cache = self.__dict__.setdefault("_pointers", {})
+        if kind not in cache:
+            fn = {"f": self.f_fn, "jacobians": self.jacobians_fn, "output": self.output_fn,
+                  "output_jacobian": self.output_jacobian_fn}[kind]
+            cache[kind] = FunctionPointer(fn, kind) if _kernels.NUMBA_ENABLED else fn
+        return cache[kind]
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state.pop("_pointers", None)          # addresses are per process
+        return state
 
     def output_jacobian(self, x, w=None) -> np.ndarray:
         """dh/dx at (x, w), shape (ny, nx)."""

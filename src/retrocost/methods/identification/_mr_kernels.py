@@ -5,7 +5,8 @@
   model output, the residual, the sensitivity target filter, the engine update
   (the engine's own compiled `_update` on its packed state), the bounds and the
   model update, the same arithmetic as the streaming step (tests/test_model_refinement.py).
-- `free_run`: the model copy with v held at theta (`ModelRefinement.predict`).
+- `free_run`: the model copy with v held at theta (`ModelRefinement.predict`);
+- `sensitivity_run`: its Jacobian d yhat / d theta (the output-error baseline);
 - `subsystem_fit`: the fit stage of the linear structures, replayed over the
   records of the engine's compiled closed-loop run (the fit does not feed back).
 
@@ -22,7 +23,7 @@ from ...core.compiled_model import FUNCTION_TYPES, discrete_jacobians, discrete_
 from .parameter_sensitivity import (average_numerators, average_residual,
                                     sensitivity_advance, sensitivity_numerators)
 
-__all__ = ["parameter_run", "free_run", "subsystem_fit", "ST_NUMERATORS"]
+__all__ = ["parameter_run", "free_run", "sensitivity_run", "subsystem_fit", "ST_NUMERATORS"]
 
 #: Status of `parameter_run` when the sensitivity numerators left the divergence bound.
 ST_NUMERATORS = 8
@@ -200,3 +201,44 @@ def subsystem_fit(phis, ths, S, Phi0, theta_fit, P_fit, lam, k_first, hold, lo, 
         for a in range(nv):
             for c in range(lt):
                 Phi_prev[a, c] = Phi[a, c]
+
+
+@typed_jit(_types("FJOQvdivvmm"))
+def sensitivity_run(f, jac, out_fn, outjac, p, dt, substeps, x, theta, W, J):
+    """d yhat / d theta of the free run with v = theta held: J (nsteps * ny, ntheta).
+
+    Row k * ny + a is d yhat_a(k) / d theta, from S(0) = 0, J(k) = C_k S(k),
+    S(k+1) = A_k S(k) + B_k (the sensitivity equations of the output-error
+    fit); x (the initial state) is updated in place.
+    """
+    nx = x.shape[0]
+    nv = theta.shape[0]
+    ny = J.shape[0] // max(W.shape[0], 1)
+    S = np.zeros((nx, nv))
+    Sn = np.empty((nx, nv))
+    A = np.empty((nx, nx))
+    B = np.empty((nx, nv))
+    C = np.empty((ny, nx))
+    xn = np.empty(nx)
+    for k in range(W.shape[0]):
+        w = W[k]
+        outjac(x, w, p, C)
+        for a in range(ny):
+            for b in range(nv):
+                acc = 0.0
+                for c in range(nx):
+                    acc += C[a, c] * S[c, b]
+                J[k * ny + a, b] = acc
+        discrete_jacobians(f, jac, x, theta, w, p, dt, substeps, A, B)
+        for a in range(nx):
+            for b in range(nv):
+                acc = B[a, b]
+                for c in range(nx):
+                    acc += A[a, c] * S[c, b]
+                Sn[a, b] = acc
+        for a in range(nx):
+            for b in range(nv):
+                S[a, b] = Sn[a, b]
+        discrete_step(f, x, theta, w, p, dt, substeps, xn)
+        for a in range(nx):
+            x[a] = xn[a]

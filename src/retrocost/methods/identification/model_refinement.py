@@ -69,6 +69,12 @@ from .subsystem import (STRUCTURES, SubsystemStructure, close_subsystem_loop,
 #: Regressors of the parameter structure.
 PARAMETER_REGRESSORS = ("identity", "integrator")
 
+#: Taps of the default sensitivity target filter of a parameter (the last carries the
+#: tail of the sensitivity). Measured on mr-duffing-parameters and mr-tanks-parameters:
+#: 20 taps reach 1 % within 2000 samples where 1 tap takes 2-3 times longer; the
+#: final accuracy is the same (docs/ch04-model-refinement.md).
+PARAMETER_NF = 20
+
 __all__ = ["ModelRefinement", "ModelRefinementResult", "LinearOutputMap"]
 
 
@@ -108,8 +114,8 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         the first n Markov parameters of the known model from v to y
         (required). Parameter: None (default) or an int n means G_f recomputed
         every step from the model's sensitivity along its trajectory
-        (`SensitivityFilter` with n taps, default 1: d yhat / d theta itself);
-        numerators give a fixed G_f. With ``parameter_regressor="integrator"``
+        (`SensitivityFilter` with n taps, default `PARAMETER_NF` = 20; n = 1 is
+        d yhat / d theta itself); numerators give a fixed G_f. With ``parameter_regressor="integrator"``
         None means G_f = 1 (ny = nv = 1), the classical estimator.
     structure : {"iir", "fir", "gain", "parameter"}
         Parameterization of the unknown subsystem: an IIR or FIR subsystem of
@@ -288,7 +294,7 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
                            "(then G_f = 1)", None)
             Nf = np.ones(1)
         if Nf is None or (isinstance(Nf, (int, np.integer)) and not isinstance(Nf, bool)):
-            n = 1 if Nf is None else check_int(owner, "Nf", Nf, minimum=1)
+            n = PARAMETER_NF if Nf is None else check_int(owner, "Nf", Nf, minimum=1)
             self._online = True
             return SensitivityFilter(n, mc.nx, mc.nv, mc.ny, z_average=self._navg, owner=owner)
         self._online = False

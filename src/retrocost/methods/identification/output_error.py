@@ -78,11 +78,11 @@ def output_error_fit(refinement: ModelRefinement, y, w=None, *, theta0=None, bou
     w : array_like (nsteps, nw), optional
         Known input record (as given to ``refinement.run``).
     theta0 : array_like (ntheta,), optional
-        Initial guess (default: the refinement's theta0, i.e. zeros, the same
+        Initial guess (default: ``refinement.initial_estimates``, the same
         start as the online method).
     bounds : tuple (low, high), optional
-        Bounds on theta (default: ``theta_limits`` or, for a parameter
-        estimate, ``v_limits``; none otherwise).
+        Bounds on theta (default: ``refinement.bounds``, its `theta_limits`
+        or, for a parameter, `v_limits`; none otherwise).
     x0 : array_like (nx,), optional
         Initial model state (default: the refinement's x0).
     **kwargs
@@ -101,18 +101,13 @@ def output_error_fit(refinement: ModelRefinement, y, w=None, *, theta0=None, bou
     if not np.all(np.isfinite(Y)):
         raise fail(owner, "y", "finite (no NaN or inf)", Y)
     if theta0 is None:
-        # the online method's start: its theta0 for a subsystem (the engine's theta is
-        # the subsystem's), zero for a parameter (v(0) = 0)
-        th0 = np.zeros(n_th)
-        if refinement.theta0 is not None and refinement.structure != "parameter":
-            th0 = np.asarray(refinement.theta0, dtype=float).reshape(n_th).copy()
+        th0 = refinement.initial_estimates       # the online method's start
     else:
         th0 = np.asarray(theta0, dtype=float).reshape(-1).copy()
         if th0.size != n_th or not np.all(np.isfinite(th0)):
             raise fail(owner, "theta0", f"a finite array of length {n_th}", th0)
     if bounds is None:
-        bounds = (refinement.theta_limits if refinement.structure != "parameter"
-                  else refinement.v_limits)
+        bounds = refinement.bounds
     if bounds is None:
         lo, hi = np.full(n_th, -np.inf), np.full(n_th, np.inf)
     else:
@@ -210,6 +205,15 @@ def output_error_jacobian(refinement: ModelRefinement, w, theta, *, nsteps=None,
         return S.reshape(n, p, ny).transpose(0, 2, 1).reshape(n * ny, p)
     # a parameter vector v = theta held constant in the model copy
     ny, nx = mc.ny, mc.nx
+    kmc = getattr(refinement, "_kmc", None)
+    if kmc is not None and np.all(np.isfinite(W)) and np.all(np.isfinite(th)):
+        from ._mr_kernels import sensitivity_run        # the same recursion, compiled
+        f, jac, _, outjac, pk, dt, substeps = kmc.kernels
+        J = np.zeros((n * ny, p))
+        sensitivity_run(f, jac, kmc.pointer("output"), outjac, pk, float(dt), int(substeps),
+                        np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(th),
+                        np.ascontiguousarray(W) if mc.nw else np.zeros((n, 0)), J)
+        return J
     J = np.empty((n, ny, p))
     Sx = np.zeros((nx, p))
     for k in range(n):
