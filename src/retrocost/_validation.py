@@ -2,28 +2,212 @@
 
 Every public constructor and ``step`` validates through these helpers so that
 messages share one form: ``"<Owner>: `name` must be <rule>; got <value>."``
+
+- `fail` builds the `ValueError` of a value out of range or of the wrong shape;
+  `fail_type` the `ArgumentTypeError` (a `TypeError` that is also a
+  `ValueError`) of a value of the wrong kind: a string, a bool, a complex
+  number or None where a real number is expected.
+- `as_real_array` converts array-like input to float after refusing those
+  kinds (NumPy would turn ``"1.5"`` and ``True`` into 1.5 and 1.0, and drop an
+  imaginary part with only a warning).
+- `check_size` refuses, before allocating, a size whose arrays would not fit
+  in memory, saying how much they would need.
 """
 
 from __future__ import annotations
 
+import math
 import numbers
+import os
 
 import numpy as np
 
+from .errors import DIVERGENCE_BOUND
+
 __all__ = [
+    "ArgumentTypeError",
     "fail",
+    "fail_type",
     "as_finite_vector",
+    "as_real_array",
+    "check_real_kind",
     "read_into",
     "as_weight",
     "check_int",
     "check_real",
     "check_lam",
+    "check_size",
+    "check_bool",
+    "available_memory",
+    "format_bytes",
 ]
+
+
+class ArgumentTypeError(TypeError, ValueError):
+    """An argument of the wrong kind (string, bool, complex, None, an object).
+
+    Both a `TypeError` (what it is) and a `ValueError` (what every other
+    argument check of the library raises), so callers catching either see it.
+    """
 
 
 def fail(owner: str, name: str, rule: str, got) -> ValueError:
     """Build the ValueError every check raises."""
     return ValueError(f"{owner}: `{name}` must be {rule}; got {_describe(got)}.")
+
+
+def fail_type(owner: str, name: str, rule: str, got) -> ArgumentTypeError:
+    """Build the error of an argument of the wrong kind (same message form as `fail`)."""
+    return ArgumentTypeError(f"{owner}: `{name}` must be {rule}; got {_describe(got)}.")
+
+
+def _wrong_kind(value) -> str | None:
+    """Why `value` is not real numeric data (None if it is, or might be: arrays, lists)."""
+    if value is None:
+        return "None"
+    if isinstance(value, (str, bytes)):
+        return "a string"
+    if isinstance(value, (bool, np.bool_)):
+        return "a bool"
+    if isinstance(value, numbers.Number) and not isinstance(value, numbers.Real):
+        return "a complex number"
+    return None
+
+
+def _kind_of_array(arr: np.ndarray) -> str | None:
+    kind = arr.dtype.kind
+    if kind in "iuf":
+        return None
+    if kind == "b":
+        return "bools"
+    if kind == "c":
+        return "complex numbers"
+    if kind in "USV":
+        return "strings"
+    if kind == "O":
+        for item in arr.flat:
+            why = _wrong_kind(item)
+            if why is not None:
+                return why
+            if not isinstance(item, numbers.Real):
+                return f"a {type(item).__name__}"
+        return None
+    return f"dtype {arr.dtype}"
+
+
+def check_real_kind(owner: str, name: str, value, rule: str = "real numbers") -> None:
+    """Raise `ArgumentTypeError` if `value` is a string, bool, complex or None (also inside arrays)."""
+    why = _wrong_kind(value)
+    if why is None and not isinstance(value, numbers.Real):
+        try:
+            arr = np.asarray(value)
+        except (TypeError, ValueError):
+            return           # ragged or odd input: the caller's conversion reports it
+        why = _kind_of_array(arr)
+    if why is not None:
+        raise fail_type(owner, name, f"{rule}, not {why}", value)
+
+
+def as_real_array(owner: str, name: str, value, shape=None, *, finite: bool = True,
+                  bound: bool = False, rule: str | None = None) -> np.ndarray:
+    """`value` as a new float array, refusing strings, bools, complex numbers and None.
+
+    Parameters
+    ----------
+    owner, name : str
+        For the message.
+    value : array_like
+    shape : tuple, optional
+        Required shape; an entry None matches any length.
+    finite : bool
+        Refuse NaN and inf (default).
+    bound : bool
+        Also refuse entries larger than `DIVERGENCE_BOUND` in magnitude.
+    rule : str, optional
+        What is expected, for the message (default "a real array of shape ...").
+
+    Raises
+    ------
+    ArgumentTypeError
+        For the wrong kind of value.
+    ValueError
+        For the wrong shape, or non-finite (out-of-bound) entries.
+    """
+    want = rule or ("a real array" + ("" if shape is None else
+                                      f" of shape {_shape_text(shape)}"))
+    check_real_kind(owner, name, value, want)
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise fail(owner, name, want, value) from None
+    if shape is not None and (arr.ndim != len(shape) or any(
+            s is not None and a != s for a, s in zip(arr.shape, shape))):
+        raise fail(owner, name, want, f"shape {arr.shape}")
+    if finite and not np.all(np.isfinite(arr)):
+        raise fail(owner, name, "finite (no NaN or inf)", arr)
+    if bound and arr.size and np.max(np.abs(arr)) > DIVERGENCE_BOUND:
+        raise fail(owner, name, f"at most {DIVERGENCE_BOUND:.0e} in magnitude", arr)
+    return arr
+
+
+def _shape_text(shape) -> str:
+    parts = ["n" if s is None else str(s) for s in shape]
+    return "(" + ", ".join(parts) + ("," if len(parts) == 1 else "") + ")"
+
+
+def check_bool(owner: str, name: str, value) -> bool:
+    """`value` as a bool; only True/False (Python or NumPy) are accepted."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise fail_type(owner, name, "True or False", value)
+    return bool(value)
+
+
+# -- memory -------------------------------------------------------------------
+def available_memory() -> int:
+    """Bytes of memory available to this process (MemAvailable on Linux, else physical RAM)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        return 16 * 2 ** 30
+
+
+def format_bytes(n: float) -> str:
+    """A byte count in B, kB, MB, GB, TB, ... (powers of 1000)."""
+    if not math.isfinite(n):
+        return "an unbounded amount"
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if abs(n) < 1000 or unit == "PB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.3g} {unit}"
+        n /= 1000.0
+    return f"{n:.3g} PB"  # pragma: no cover
+
+
+def check_size(owner: str, name: str, n_bytes, got, *, what: str = "its arrays") -> None:
+    """Refuse, before allocating, a size whose arrays need more than the available memory.
+
+    Parameters
+    ----------
+    owner, name : str
+        For the message; `name` is the argument that sets the size.
+    n_bytes : int or float
+        Bytes the arrays would take (computed in Python ints or floats, so it
+        cannot overflow).
+    got
+        The argument's value, for the message.
+    what : str
+        What needs the memory (e.g. "P (ltheta x ltheta)").
+    """
+    limit = available_memory()
+    if n_bytes > limit:
+        raise fail(owner, name, f"small enough to fit in memory ({what} would need "
+                   f"{format_bytes(n_bytes)}; {format_bytes(limit)} are available)", got)
 
 
 def _describe(got) -> str:
@@ -38,7 +222,9 @@ def _describe(got) -> str:
 
 def check_int(owner: str, name: str, value, *, minimum: int = 0) -> int:
     """Return `value` as an int, requiring ``value >= minimum``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+    if _wrong_kind(value) is not None:
+        raise fail_type(owner, name, f"an integer >= {minimum}", value)
+    if not isinstance(value, numbers.Integral):
         raise fail(owner, name, f"an integer >= {minimum}", value)
     if value < minimum:
         raise fail(owner, name, f"an integer >= {minimum}", value)
@@ -53,7 +239,9 @@ def check_real(owner: str, name: str, value, *, low=None, high=None,
     rule = "a finite real number"
     if low is not None or high is not None:
         rule += f" in {lo_b}{'-inf' if low is None else low}, {'inf' if high is None else high}{hi_b}"
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    if _wrong_kind(value) is not None:
+        raise fail_type(owner, name, rule, value)
+    if not isinstance(value, numbers.Real):
         raise fail(owner, name, rule, value)
     v = float(value)
     if not np.isfinite(v):
@@ -74,18 +262,25 @@ def as_finite_vector(owner: str, name: str, value, size: int) -> np.ndarray:
     """Return `value` as a new float vector of length `size`, all finite.
 
     Scalars are accepted when ``size == 1``; an array of shape (size,),
-    (size, 1) or (1, size) is flattened.
+    (size, 1) or (1, size) is flattened. Strings, bools and complex values are
+    refused (`ArgumentTypeError`), and so are entries beyond `DIVERGENCE_BOUND`
+    in magnitude (no signal or setting of the library is that large; such a
+    value would overflow the first products it enters).
     """
+    rule = f"a real array of shape ({size},)"
+    check_real_kind(owner, name, value, rule)
     try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise fail(owner, name, f"a real array of shape ({size},)", value) from None
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise fail(owner, name, rule, value) from None
     if arr.size != size or (arr.ndim > 1 and max(arr.shape) != arr.size):
-        raise fail(owner, name, f"a real array of shape ({size},)", f"shape {arr.shape}")
+        raise fail(owner, name, rule, f"shape {arr.shape}")
     arr = arr.reshape(size)
     if not np.all(np.isfinite(arr)):
         raise fail(owner, name, "finite (no NaN or inf)", arr)
-    return arr.copy() if arr is value else arr
+    if size and np.max(np.abs(arr)) > DIVERGENCE_BOUND:
+        raise fail(owner, name, f"at most {DIVERGENCE_BOUND:.0e} in magnitude", arr)
+    return arr
 
 
 def as_weight(owner: str, name: str, value, n: int, *, definite: bool) -> np.ndarray:
@@ -97,6 +292,7 @@ def as_weight(owner: str, name: str, value, n: int, *, definite: bool) -> np.nda
     rule = ("a positive scalar or a symmetric positive definite matrix"
             if definite else
             "a nonnegative scalar or a symmetric positive semidefinite matrix")
+    check_real_kind(owner, name, value, rule)
     try:
         W = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -133,6 +329,7 @@ def read_into(owner: str, name: str, value, out: np.ndarray) -> np.ndarray:
             and not isinstance(value, bool):
         out[0] = value
         return out
+    check_real_kind(owner, name, value, f"a real array of shape ({n},)")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from .._validation import fail
+from .._validation import check_real_kind, fail
 from .lti import as_discrete_ss, markov_parameters
 
 __all__ = ["TargetFilter", "as_target_filter"]
@@ -75,6 +75,7 @@ def _as_numerators(Nf, owner: str) -> np.ndarray:
     if isinstance(Nf, ct.LTI) or (isinstance(Nf, tuple) and len(Nf) == 4):
         N = _fir_coefficients(Nf, owner)
     else:
+        check_real_kind(owner, "Nf", Nf, "an array of shape (nf,) or (nf, lz, lu)")
         try:
             N = np.asarray(Nf, dtype=float)
         except (TypeError, ValueError):
