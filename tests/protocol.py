@@ -9,7 +9,9 @@ Usage in a test module::
     })
 
 Each case is checked for: reset == fresh object; pickle and deepcopy continue
-bit-identically; get_state/set_state round trip; clone; step() does not mutate
+bit-identically; get_state/set_state round trip, also into a fresh object;
+corrupted states (missing key, wrong shape, NaN, k < 0) refused without any
+change; clone; step() does not mutate
 its inputs and returns a copy; NaN input raises ValueError and leaves the state
 unchanged; an informative repr. Streams need >= 20 samples.
 """
@@ -66,6 +68,59 @@ def check_state_round_trip(make, stream):
     np.testing.assert_array_equal(_run(a, s[8:]), first)
 
 
+def check_state_into_fresh(make, stream):
+    """A fresh object given another's state continues exactly like it (no aliasing)."""
+    s = stream()
+    a = make()
+    _run(a, s[:8])
+    b = make()
+    b.set_state(a.get_state())
+    np.testing.assert_array_equal(_run(b, s[8:]), _run(a, s[8:]))
+
+
+def _corruptions(state):
+    """(description, corrupted copy) pairs of a saved state: each must be refused."""
+    out = []
+    flat = [(k, v) for k, v in state.items() if isinstance(v, np.ndarray) and v.size]
+    key0 = next(iter(state))
+    missing = copy.deepcopy(state)
+    del missing[key0]
+    out.append((f"missing {key0}", missing))
+    if flat:
+        k, v = flat[0]
+        bad = copy.deepcopy(state)
+        bad[k] = np.zeros(v.shape + (2,))
+        out.append((f"{k} wrongly shaped", bad))
+        bad = copy.deepcopy(state)
+        bad[k] = np.full(v.shape, np.nan)
+        out.append((f"{k} NaN", bad))
+    if "k" in state:
+        bad = copy.deepcopy(state)
+        bad["k"] = -5
+        out.append(("k = -5", bad))
+    child = next((k for k, v in state.items() if isinstance(v, dict)), None)
+    if child is not None:
+        for what, c in _corruptions(state[child])[:2]:
+            bad = copy.deepcopy(state)
+            bad[child] = c
+            out.append((f"{child}: {what}", bad))
+    return out
+
+
+def check_bad_state_refused(make, stream):
+    """A corrupted state is refused with a ValueError/TypeError, and nothing changes."""
+    s = stream()
+    a = make()
+    _run(a, s[:10])
+    saved = _arrays(a.get_state())
+    for what, bad in _corruptions(a.get_state()):
+        with pytest.raises((ValueError, TypeError)):
+            a.set_state(bad)
+        after = _arrays(a.get_state())
+        for k, v in saved.items():
+            np.testing.assert_array_equal(after[k], v, err_msg=f"{what}: {k} changed")
+
+
 def check_clone(make, stream):
     s = stream()
     a = make()
@@ -103,7 +158,8 @@ def check_repr(make, stream):
     assert type(make()).__name__ in repr(make())
 
 
-CHECKS = [check_reset, check_pickle, check_state_round_trip, check_clone,
+CHECKS = [check_reset, check_pickle, check_state_round_trip, check_state_into_fresh,
+          check_bad_state_refused, check_clone,
           check_inputs_not_mutated, check_nan_leaves_state, check_repr]
 
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import retrocost as rc
+from retrocost.errors import DivergenceWarning
 from retrocost import systems
 
 TOL = 1e-12
@@ -102,20 +103,23 @@ def test_other_controllers_run_through_the_streaming_loop(rng):
             assert_same(getattr(res, f)[b], getattr(one, f), f)
 
 
-@pytest.mark.filterwarnings("ignore::RuntimeWarning")
 @pytest.mark.parametrize("ctl", ["rcac", "twostep"])
 def test_a_diverging_member_stops_alone(ctl):
-    """A controller that never adapts (hold): the unstable plant (pole 1.5) overflows."""
+    """A controller that never adapts (hold): the unstable plant (pole 1.5) diverges."""
     import control as ct
     plants = [ct.ss([[a]], [[1.0]], [[1.0]], 0, dt=True) for a in (0.5, 1.5, 0.3)]
     make = {"rcac": lambda: rc.RCAC(1, [1.0], hold=10**6),
             "twostep": lambda: rc.TwoStepRCAC(1, 1.0, hold=10**6)}[ctl]
-    res = rc.simulate_batch(plants, make(), np.ones(3000), x0=[1.0])
-    assert list(res.failed) == [False, True, False]
+    with pytest.warns(DivergenceWarning, match="1 of 3 runs diverged"):
+        res = rc.simulate_batch(plants, make(), np.ones(3000), x0=[1.0])
+    assert list(res.failed) == [False, True, False] and res.failures == {}
     stop = res.completed[1]
+    assert res.diverged_at == [None, stop, None]
     assert np.all(np.isnan(res.z[1, stop:])) and np.all(np.isfinite(res.z[1, :stop]))
-    with pytest.raises(ValueError):       # where simulate raises
-        rc.simulate(plants[1], make(), np.ones(3000), [1.0], fast=False)
+    with pytest.warns(DivergenceWarning):       # simulate reports the same sample
+        one = rc.simulate(plants[1], make(), np.ones(3000), [1.0], fast=False)
+    assert one.diverged_at == stop
+    assert_same(res.z[1, :stop], one.z[:stop])
     one = rc.simulate(plants[0], make(), np.ones(3000), [1.0], fast=False)
     assert_same(res.z[0], one.z)
 
@@ -139,8 +143,8 @@ def test_batch_argument_errors():
         rc.simulate_batch([G, systems.mimo_2x2()], ctl, np.ones(10))
     with pytest.raises(ValueError, match="`x0`"):
         rc.simulate_batch(G, ctl, np.ones(10), x0=np.zeros((2, 3)))
-    # a controller that does not fit the plant raises (it is not a diverging run)
-    with pytest.raises(ValueError, match="`z`"):
+    # a controller that does not fit the plant is refused up front (not a diverging run)
+    with pytest.raises(ValueError, match="`controller` must be sized to the plant"):
         rc.simulate_batch(G, rc.RCAC(2, np.ones((1, 2, 1))), np.ones(10), nruns=2)
 
 

@@ -18,6 +18,7 @@ import retrocost as rc
 from retrocost import systems
 from retrocost.core import DenseRegressor, Regressor
 from retrocost.core._fastpath import engine_kernel_ready
+from retrocost.errors import DivergenceWarning
 
 TOL = 1e-12
 
@@ -147,19 +148,20 @@ def test_fused_dense_step_equals_the_generic_engine_path(rng):
     assert_same(fused.P, generic.P)
 
 
-@pytest.mark.filterwarnings("ignore::RuntimeWarning")
-def test_a_diverging_loop_raises_the_streaming_error():
-    """An unstable loop: both paths raise the same ValueError at the same sample."""
+def test_a_diverging_loop_reports_the_same_sample_on_both_paths():
+    """An unstable loop: both paths stop at the same sample, warn, and agree up to it."""
     G = ct.ss([[1.5]], [[1.0]], [[1.0]], 0, dt=True)
-    errors, ks = [], []
+    res = []
     for fast in (False, None):
         ctl = rc.RCAC(1, [-1.0], Rtheta=1e6)       # wrong sign: the loop diverges
-        with pytest.raises(ValueError, match="finite") as exc:
-            rc.simulate(G, ctl, np.ones(5000), fast=fast)
-        errors.append(str(exc.value).split(";")[0])
-        ks.append(ctl.k)
-    assert errors[0] == errors[1]
-    assert ks[0] == ks[1] and ks[0] < 5000
+        with pytest.warns(DivergenceWarning, match="diverged at sample"):
+            res.append(rc.simulate(G, ctl, np.ones(5000), fast=fast))
+    k = res[0].diverged_at
+    assert k is not None and k == res[1].diverged_at and 0 < k < 5000
+    for r in res:
+        assert np.all(np.isnan(r.u[k:])) and np.all(np.isnan(r.x[k:]))
+        assert np.all(np.isfinite(r.u[:k])) and np.abs(r.x[:k]).max() <= 1e12 * 2
+    assert_same(res[1].u[:k], res[0].u[:k])
 
 
 # -- CorrectedModel.run ------------------------------------------------------
@@ -221,14 +223,15 @@ def test_corrected_model_subclass_with_its_own_step_uses_the_loop(rng):
         est.run(y, fast=True)
 
 
-def test_corrected_model_nan_record_falls_back_and_raises():
+def test_corrected_model_nan_record_is_refused_before_anything_changes():
     G = systems.mp_siso_rd1()
     est = rc.CorrectedModel(G, rc.RCAC(3, [1.0]))
+    est.run(np.ones(5))
     y = np.ones(30)
     y[12] = np.nan
-    with pytest.raises(ValueError, match="finite"):
+    with pytest.raises(ValueError, match="`y` must be finite"):
         est.run(y)
-    assert est.k == 12
+    assert est.k == 5
 
 
 def test_numba_flag_follows_the_environment():

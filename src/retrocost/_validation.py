@@ -338,3 +338,108 @@ def read_into(owner: str, name: str, value, out: np.ndarray) -> np.ndarray:
         raise fail(owner, name, f"a real array of shape ({n},)", f"shape {arr.shape}")
     out[:] = arr.reshape(n)
     return out
+
+
+# -- saved states ---------------------------------------------------------------
+def validate_state(obj, state, *, path: str = "state") -> None:
+    """Check a state dict for ``obj.set_state`` against the object's own state, changing nothing.
+
+    Every key of ``obj.get_state()`` must be present and no other; arrays must
+    be real, finite and of the current shape (keys listed in ``obj._nan_state``
+    may hold NaN, "no value yet"); counters (ints) integers >= 0;
+    nested dicts (the states of ``obj._state_children``) are checked against
+    their objects; keys listed in ``obj._psd_state`` must be symmetric
+    positive semidefinite matrices (covariances). `set_state` calls this
+    first and only then writes, so a rejected state leaves the object as it was.
+
+    Raises
+    ------
+    ValueError, ArgumentTypeError
+        Naming the key, e.g. "RCAC.set_state: `state['P']` must be symmetric ...".
+    """
+    import collections
+    import copy as _copy
+
+    owner = f"{type(obj).__name__}.set_state"
+    template = obj.get_state()
+    if not isinstance(state, dict):
+        raise fail_type(owner, path, "a dict from get_state()", type(state).__name__)
+    missing = [k for k in template if k not in state]
+    extra = [k for k in state if k not in template]
+    if missing or extra:
+        what = "; ".join(p for p in (f"missing {missing}" if missing else "",
+                                     f"unexpected {extra}" if extra else "") if p)
+        raise fail(owner, path, f"a dict with the keys {sorted(template)}", what)
+    children = set(getattr(obj, "_state_children", ()))
+    psd = set(getattr(obj, "_psd_state", ()))
+    may_nan = set(getattr(obj, "_nan_state", ()))
+    for key, ref in template.items():
+        name = f"{path}[{key!r}]"
+        value = state[key]
+        if key in children:
+            validate_state(getattr(obj, key), value, path=name)
+        elif isinstance(ref, np.ndarray):
+            check_real_kind(owner, name, value, f"a real array of shape {ref.shape}")
+            try:
+                arr = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                raise fail(owner, name, f"a real array of shape {ref.shape}", value) from None
+            if arr.shape != ref.shape:
+                raise fail(owner, name, f"a real array of shape {ref.shape}",
+                           f"shape {arr.shape}")
+            if key not in may_nan and not np.all(np.isfinite(arr)):
+                raise fail(owner, name, "finite (no NaN or inf)", arr)
+            if key in psd:
+                _check_psd(owner, name, arr)
+        elif isinstance(ref, (bool, np.bool_)):
+            check_bool(owner, name, value)
+        elif isinstance(ref, numbers.Integral):
+            check_int(owner, name, value, minimum=0)
+        elif isinstance(ref, numbers.Real):
+            if key in may_nan:
+                if _wrong_kind(value) is not None or not isinstance(value, numbers.Real):
+                    raise fail_type(owner, name, "a real number (or NaN)", value)
+            else:
+                check_real(owner, name, value)
+        elif isinstance(ref, collections.deque):
+            if not isinstance(value, collections.deque) or value.maxlen != ref.maxlen:
+                raise fail_type(owner, name, f"a deque with maxlen {ref.maxlen} (from get_state())",
+                                type(value).__name__)
+            _check_deque_shapes(owner, name, value, obj)
+        elif ref is None:
+            if value is not None:
+                raise fail(owner, name, "None (as saved)", value)
+        else:
+            try:
+                _copy.deepcopy(value)
+            except Exception:  # noqa: BLE001 - anything that cannot be copied cannot be restored
+                raise fail(owner, name, "a copyable value from get_state()", value) from None
+
+
+def _check_deque_shapes(owner, name, value, obj) -> None:
+    """Entries (row, target) of a window deque: row of the object's parameter length."""
+    n = getattr(obj, "ltheta", None)
+    for item in value:
+        if not (isinstance(item, tuple) and len(item) == 2):
+            raise fail(owner, name, "entries (row, target) as saved by get_state()", item)
+        row, t = item
+        check_real_kind(owner, name, row, "real rows")
+        check_real_kind(owner, name, t, "real targets")
+        if n is not None and np.shape(row) != (n,):
+            raise fail(owner, name, f"rows of shape ({n},)", f"shape {np.shape(row)}")
+        if not (np.all(np.isfinite(row)) and np.all(np.isfinite(t))):
+            raise fail(owner, name, "finite entries", item)
+
+
+def _check_psd(owner, name, M) -> None:
+    n = M.shape[0] if M.ndim == 2 else -1
+    if M.ndim != 2 or M.shape != (n, n):
+        raise fail(owner, name, "a square matrix", f"shape {M.shape}")
+    if n == 0:
+        return
+    scale = max(float(np.abs(M).max()), 1e-300)
+    if not np.allclose(M, M.T, rtol=0.0, atol=1e-12 * scale):
+        raise fail(owner, name, "symmetric (a covariance)", M)
+    eig = np.linalg.eigvalsh(0.5 * (M + M.T))
+    if eig.min() < -1e-10 * max(float(eig.max()), 1e-300):
+        raise fail(owner, name, "positive semidefinite (a covariance)", M)

@@ -16,18 +16,22 @@ from __future__ import annotations
 
 import copy
 import os
+import warnings
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import check_int, fail
+from ._divergence import blank_from, first_divergence, run_bound
+from ._validation import as_real_array, check_int, check_size, fail
 from .core import _kernels
 from .core._fastpath import ENGINE_STATE, REGRESSOR_STATE, as_c, engine_kernel_ready
 from .core.lti import as_discrete_ss
 from .plotting import new_figure
+from .errors import DIVERGENCE_BOUND, DivergenceError, DivergenceWarning
 from .results import SimulationResult
-from .simulate import _simulate_stream
+from .simulate import (_simulate_stream, check_controller, check_disturbance_matrix,
+                       check_limits, check_plant)
 
 __all__ = ["simulate_batch", "run_batch", "BatchSimulationResult", "BatchCorrectedModelResult"]
 
@@ -49,7 +53,7 @@ class _BatchCounts:
 
     @property
     def failed(self) -> np.ndarray:
-        """Boolean mask of the runs that stopped early."""
+        """Boolean mask of the runs that stopped early (diverged or failed)."""
         return self.completed < self.nsteps
 
 
@@ -66,14 +70,22 @@ class BatchSimulationResult(_BatchCounts):
         As in `SimulationResult`; None when not in `record`. Samples after a
         run stopped (see `completed`) are NaN.
     completed : ndarray (nruns,) of int
-        Samples each run completed: nsteps, or the sample at which a signal
-        became non-finite (where `simulate` would raise).
+        Samples each run completed: nsteps, or the sample at which it diverged
+        (`diverged_at`) or failed (`failures`).
     theta_final, P_final : ndarray (nruns, ltheta), (nruns, ltheta, ltheta) or None
         Controller parameters and P at the end of each run.
     fast : bool
         True if the compiled batch kernel ran the batch.
     workers : int
         Threads used.
+    diverged_at : list of (int or None), length nruns
+        Per run, as `SimulationResult.diverged_at`: the first sample whose
+        recorded signals or state became non-finite or exceeded the run's bound
+        (`retrocost._divergence.run_bound`), else None. Rows from there on are NaN.
+    failures : dict
+        {run index: error message} of the runs whose controller raised an error
+        (other than divergence); their rows from the failing sample on are NaN,
+        and every other run is kept.
     """
 
     time: np.ndarray
@@ -89,6 +101,8 @@ class BatchSimulationResult(_BatchCounts):
     P_final: np.ndarray | None = None
     fast: bool = False
     workers: int = 1
+    diverged_at: list = field(default_factory=list)
+    failures: dict = field(default_factory=dict)
 
     def run(self, i: int) -> SimulationResult:
         """Run `i` as a `SimulationResult` (unrecorded signals as NaN arrays)."""
@@ -105,7 +119,8 @@ class BatchSimulationResult(_BatchCounts):
                                 u=pick(self.u) if self.u is not None else nan,
                                 u_applied=pick(self.u_applied) if self.u_applied is not None
                                 else nan, x=pick(self.x) if self.x is not None else nan,
-                                theta=pick(self.theta))
+                                theta=pick(self.theta),
+                                diverged_at=self.diverged_at[i] if self.diverged_at else None)
 
     def plot(self, *, title: str | None = None, max_runs: int = 50):
         """z and u of (up to `max_runs`) runs overlaid."""
@@ -129,6 +144,10 @@ class BatchCorrectedModelResult(_BatchCounts):
         Model state, parameters and P at the end of each run.
     fast : bool
     workers : int
+    diverged_at : list of (int or None)
+        Per run (see `BatchSimulationResult`).
+    failures : dict
+        {run index: error message} of the runs that raised (see `BatchSimulationResult`).
     """
 
     time: np.ndarray
@@ -144,6 +163,8 @@ class BatchCorrectedModelResult(_BatchCounts):
     P_final: np.ndarray | None = None
     fast: bool = False
     workers: int = 1
+    diverged_at: list = field(default_factory=list)
+    failures: dict = field(default_factory=dict)
 
     def plot(self, *, title: str | None = None, max_runs: int = 50):
         """Residual z and adaptive signal v of (up to `max_runs`) runs overlaid."""
@@ -192,7 +213,8 @@ def _workers(owner, workers, nruns):
 
 def _stack_signal(owner, name, value, nsteps, width, nruns):
     """A signal as (1 or nruns, nsteps, width): 3-D input is per run, else shared."""
-    arr = np.asarray(value, dtype=float)
+    arr = as_real_array(owner, name, value, finite=False,
+                        rule=f"a real array of shape (nsteps, {width}) or (nruns, nsteps, {width})")
     if arr.ndim == 3:
         if nsteps is not None and arr.shape[1] != nsteps or arr.shape[2] != width or (
                 nruns is not None and arr.shape[0] not in (1, nruns)):
@@ -207,8 +229,12 @@ def _stack_signal(owner, name, value, nsteps, width, nruns):
             raise fail(owner, name, f"an array of shape (nsteps, {width}) shared by all runs "
                        f"or (nruns, nsteps, {width})", f"shape {arr.shape}")
         arr = arr[None]
+    if arr.shape[1] == 0:
+        raise fail(owner, name, "at least one sample long", f"shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise fail(owner, name, "finite (no NaN or inf)", arr)
+    if np.max(np.abs(arr)) > DIVERGENCE_BOUND:
+        raise fail(owner, name, f"at most {DIVERGENCE_BOUND:.0e} in magnitude", arr)
     return arr
 
 
@@ -386,41 +412,29 @@ def simulate_batch(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_li
         raise fail(owner, "sys", "a plant or a nonempty list of plants", sys)
     if ctls is not None and not ctls:
         raise fail(owner, "controller", "a controller or a nonempty list of them", controller)
-    sss = [as_discrete_ss(s, owner) for s in (plants if plants is not None else [sys])]
+    sss = [check_plant(owner, s) for s in (plants if plants is not None else [sys])]
     n, m, p = sss[0].nstates, sss[0].ninputs, sss[0].noutputs
     for s in sss:
         if (s.nstates, s.ninputs, s.noutputs) != (n, m, p):
             raise fail(owner, "sys", f"plants of one size (nstates={n}, ninputs={m}, "
                        f"noutputs={p})", f"(nstates={s.nstates}, ninputs={s.ninputs}, "
                        f"noutputs={s.noutputs})")
-        if np.any(s.D):
-            raise fail(owner, "sys", "strictly proper (D = 0)", s.D)
+    for c in (ctls if ctls is not None else [controller]):
+        check_controller(owner, c, m, p)
     R = _stack_signal(owner, "r", r, None, p, None)
     nsteps = R.shape[1]
-    X0 = np.zeros((1, n)) if x0 is None else np.atleast_2d(np.asarray(x0, dtype=float))
-    if X0.ndim != 2 or X0.shape[1] != n or not np.all(np.isfinite(X0)):
-        raise fail(owner, "x0", f"finite, of shape ({n},) or (nruns, {n})",
-                   f"shape {np.shape(x0)}")
+    X0 = _initial_states(owner, "x0", x0, n)
     Bws = None
     W = None
     if w is not None:
-        if Bw is None:
-            Bws = [s.B for s in sss]
-        else:
-            Bw_arr = np.atleast_2d(np.asarray(Bw, dtype=float))
-            if Bw_arr.shape[0] != n and Bw_arr.shape[1] == n:
-                Bw_arr = Bw_arr.T
-            if Bw_arr.shape[0] != n:
-                raise fail(owner, "Bw", f"an array with {n} rows", f"shape {Bw_arr.shape}")
-            Bws = [Bw_arr]
+        Bws = [s.B for s in sss] if Bw is None else [check_disturbance_matrix(owner, Bw,
+                                                                             sss[0].B)]
         W = _stack_signal(owner, "w", w, nsteps, Bws[0].shape[1], None)
     V = None if v is None else _stack_signal(owner, "v", v, nsteps, p, None)
     limits = None
-    if u_limits is not None:
-        lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), (m,)) for b in u_limits)
-        if np.any(lo > hi):
-            raise fail(owner, "u_limits", "(low, high) with low <= high", u_limits)
-        limits = (lo[None].copy(), hi[None].copy())
+    lims = check_limits(owner, "u_limits", u_limits, m)
+    if lims is not None:
+        limits = (lims[0][None].copy(), lims[1][None].copy())
     nruns = _nruns_of(owner, {"sys": len(sss) if plants is not None else None,
                               "controller": len(ctls) if ctls is not None else None,
                               "r": R.shape[0], "x0": X0.shape[0],
@@ -431,6 +445,9 @@ def simulate_batch(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_li
         if count not in (1, nruns):
             raise fail(owner, name, f"one entry or nruns = {nruns}", f"{count} entries")
     rec_names = _record(owner, record, _SIGNALS_SIM)
+    lt = max(int(np.size(getattr(c, "theta", ()))) for c in (ctls or [controller]))
+    widths = {"y": p, "z": p, "u": m, "u_applied": m, "x": n, "theta": lt}
+    _check_record_memory(owner, nruns, nsteps, sum(widths[nm] for nm in rec_names))
     members = [_fresh(c) for c in (ctls if ctls is not None else [controller])]
     use_kernel = (all(engine_kernel_ready(c) for c in members)
                   and len({_engine_structure(c) for c in members}) == 1
@@ -440,6 +457,8 @@ def simulate_batch(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_li
     def pick(stack, b):
         return stack[b if stack.shape[0] > 1 else 0]
 
+    bounds = [run_bound(pick(R, b), None if W is None else pick(W, b),
+                        None if V is None else pick(V, b), pick(X0, b)) for b in range(nruns)]
     if use_kernel:
         nw = _workers(owner, workers, nruns)
         plant = (as_c(np.stack([s.A for s in sss])), as_c(np.stack([s.B for s in sss])),
@@ -450,39 +469,146 @@ def simulate_batch(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_li
         out, done, theta, P, _ = _run_kernel_batch(nruns, nsteps, plant, signals, limits,
                                                    members, rec_names, nw, X0,
                                                    np.zeros((1, m)))
+        diverged = _kernel_divergence(out, done, nsteps, bounds)
+        _report(owner, nruns, diverged, {})
         return BatchSimulationResult(time=time, r=np.broadcast_to(R, (nruns, nsteps, p)),
                                      completed=done, theta_final=theta, P_final=P, fast=True,
-                                     workers=nw, **out)
+                                     workers=nw, diverged_at=diverged, **out)
 
-    # the streaming loop, one run after the other
-    recs = {nm: None for nm in _SIGNALS_SIM}
+    # the streaming loop, one run after the other; a run that raises is recorded, not fatal
+    recs = {nm: (np.full((nruns, nsteps, widths[nm]), np.nan) if nm in rec_names else None)
+            for nm in _SIGNALS_SIM}
     done = np.zeros(nruns, dtype=np.int64)
-    thetas, Ps = [], []
+    thetas, Ps = [None] * nruns, [None] * nruns
+    diverged, failures = [None] * nruns, {}
     for b in range(nruns):
-        ctl = members[b] if len(members) > 1 else (_fresh(members[0]) if b else members[0])
         ss = sss[b] if len(sss) > 1 else sss[0]
-        lims = None if limits is None else (limits[0][0], limits[1][0])
-        res, done[b], error = _simulate_stream(
-            ss, ctl, pick(R, b), pick(X0, b).copy(), None if W is None else pick(W, b),
-            None if Bws is None else (Bws[b] if len(Bws) > 1 else Bws[0]),
-            None if V is None else pick(V, b), lims)
-        if error is not None and done[b] == 0:
-            raise error          # not a run that diverged: a controller that does not fit
+        try:
+            ctl = members[b] if len(members) > 1 else (_fresh(members[0]) if b else members[0])
+            res, done[b], error = _simulate_stream(
+                ss, ctl, pick(R, b), pick(X0, b).copy(), None if W is None else pick(W, b),
+                None if Bws is None else (Bws[b] if len(Bws) > 1 else Bws[0]),
+                None if V is None else pick(V, b), None if limits is None else lims,
+                bounds[b])
+        except Exception as exc:  # noqa: BLE001 - a failing run must not lose the others
+            failures[b] = _message(exc)
+            continue
+        if error is not None:
+            failures[b] = _message(error)
+        diverged[b] = res.diverged_at
         for nm in rec_names:
             a = getattr(res, nm)
-            if a is None:
-                continue
-            if recs[nm] is None:
-                recs[nm] = np.full((nruns,) + a.shape, np.nan)
-            recs[nm][b] = a
+            if a is not None and a.shape[1] == widths[nm]:
+                recs[nm][b] = a
         if hasattr(ctl, "theta") and hasattr(ctl, "P"):
-            thetas.append(np.array(ctl.theta, dtype=float))
-            Ps.append(np.array(ctl.P, dtype=float))
-    have = len(thetas) == nruns
+            thetas[b] = np.array(ctl.theta, dtype=float)
+            Ps[b] = np.array(ctl.P, dtype=float)
+    if "theta" in rec_names and not any(hasattr(c, "theta") for c in members):
+        recs["theta"] = None
+    _report(owner, nruns, diverged, failures)
     return BatchSimulationResult(time=time, r=np.broadcast_to(R, (nruns, nsteps, p)),
-                                 completed=done, theta_final=np.array(thetas) if have else None,
-                                 P_final=np.array(Ps) if have else None, fast=False, workers=1,
-                                 **recs)
+                                 completed=done, theta_final=_stack_or_none(thetas),
+                                 P_final=_stack_or_none(Ps), fast=False, workers=1,
+                                 diverged_at=diverged, failures=failures, **recs)
+
+
+def _stream_corrected_run(est, Y, W, bound, res):
+    """One run of `run_batch`'s streaming loop into `res`; (samples done, diverged_at, error).
+
+    Stops at the first diverged sample (a `DivergenceError` of the step, or a
+    recorded row beyond `bound`) or at an error of the step (returned, not
+    raised); the rows from there on are NaN.
+    """
+    for arr in (res.yhat, res.z, res.v, res.xhat, res.theta):
+        arr[...] = np.nan
+    nsteps = Y.shape[0]
+    diverged = error = None
+    k = nsteps
+    for k in range(nsteps):
+        try:
+            xk = est.xhat.copy()
+            vk = est.step(Y[k], None if W is None else W[k])
+        except DivergenceError:
+            diverged = k
+            break
+        except Exception as exc:  # noqa: BLE001 - handed to the caller
+            error = exc
+            break
+        res.xhat[k], res.v[k], res.yhat[k], res.z[k] = xk, vk, est.yhat, est.z
+        res.theta[k] = est.subsystem.theta
+        if first_divergence(res.xhat[k:k + 1], res.yhat[k:k + 1], res.v[k:k + 1],
+                            res.theta[k:k + 1], bound=bound) is not None:
+            diverged = k
+            break
+    else:
+        k = nsteps
+    blank_from(k, res.xhat, res.yhat, res.z, res.v, res.theta)
+    return k, diverged, error
+
+
+def _initial_states(owner, name, x0, n):
+    """x0 as (1 or nruns, n): zeros by default; finite and bounded."""
+    if x0 is None:
+        return np.zeros((1, n))
+    X0 = np.atleast_2d(as_real_array(owner, name, x0, finite=False,
+                                     rule=f"a real array of shape ({n},) or (nruns, {n})"))
+    if X0.ndim != 2 or X0.shape[1] != n or not np.all(np.isfinite(X0)) \
+            or (X0.size and np.max(np.abs(X0)) > DIVERGENCE_BOUND):
+        raise fail(owner, name, f"finite, of shape ({n},) or (nruns, {n})",
+                   f"shape {np.shape(x0)}" if X0.ndim != 2 or X0.shape[1] != n else X0)
+    return X0
+
+
+def _check_record_memory(owner, nruns, nsteps, width):
+    """The records need nruns * nsteps * width floats: refuse what cannot fit."""
+    check_size(owner, "nruns", 8.0 * nruns * nsteps * max(width, 1), nruns,
+               what=f"the records ({nruns} runs x {nsteps} samples x {width} signals)")
+
+
+def _stack_or_none(items):
+    """Stack per-run arrays when every run produced one of one shape, else None."""
+    if not items or any(a is None for a in items) or len({a.shape for a in items}) != 1:
+        return None
+    return np.array(items)
+
+
+def _message(exc) -> str:
+    return f"{type(exc).__name__}: {exc}"
+
+
+def _kernel_divergence(out, done, nsteps, bounds):
+    """Per-run diverged_at of a kernel batch (from the recorded signals); NaN rows after it.
+
+    `done` (the kernel stops a run at a non-finite signal) is lowered to the
+    first recorded row beyond the run's bound.
+    """
+    arrays = [a for a in out.values() if a is not None]
+    diverged = []
+    for b in range(done.shape[0]):
+        k = first_divergence(*(a[b] for a in arrays), stop=int(done[b]), bound=bounds[b])
+        if k is None and done[b] < nsteps:
+            k = int(done[b])
+        if k is not None:
+            blank_from(k, *(a[b] for a in arrays))
+            done[b] = k
+        diverged.append(k)
+    return diverged
+
+
+def _report(owner, nruns, diverged, failures) -> None:
+    """One `DivergenceWarning` for the runs that diverged, one RuntimeWarning for failures."""
+    bad = [(b, k) for b, k in enumerate(diverged) if k is not None]
+    if bad:
+        shown = ", ".join(f"run {b} at sample {k}" for b, k in bad[:5])
+        more = f" and {len(bad) - 5} more" if len(bad) > 5 else ""
+        warnings.warn(DivergenceWarning(
+            f"{owner}: {len(bad)} of {nruns} runs diverged ({shown}{more}); see "
+            f"diverged_at (their rows from there on are NaN)."), stacklevel=3)
+    if failures:
+        b0 = next(iter(failures))
+        warnings.warn(RuntimeWarning(
+            f"{owner}: {len(failures)} of {nruns} runs failed and were skipped (run {b0}: "
+            f"{failures[b0]}); see failures."), stacklevel=3)
 
 
 # -- corrected models -----------------------------------------------------------
@@ -554,6 +680,9 @@ def run_batch(estimator, y, w=None, *, nruns=None, workers=None,
     if len(members) not in (1, nruns):
         raise fail(owner, "estimator", f"one entry or nruns = {nruns}", f"{len(members)}")
     rec_names = _record(owner, record, _SIGNALS_CM)
+    lt = max(e.subsystem.ltheta for e in members)
+    widths = {"yhat": ny, "z": ny, "v": nv, "xhat": nx, "theta": lt}
+    _check_record_memory(owner, nruns, nsteps, sum(widths[nm] for nm in rec_names))
     fresh = [_fresh(e) for e in members]
     use_kernel = (all(e.kernel_ready() for e in fresh)
                   and len({_engine_structure(e.subsystem) for e in fresh}) == 1
@@ -563,6 +692,8 @@ def run_batch(estimator, y, w=None, *, nruns=None, workers=None,
     def pick(stack, b):
         return stack[b if stack.shape[0] > 1 else 0]
 
+    bounds = [run_bound(pick(Y, b), None if W is None else pick(W, b),
+                        fresh[b if len(fresh) > 1 else 0].xhat) for b in range(nruns)]
     if use_kernel:
         nwk = _workers(owner, workers, nruns)
         plants = [e.kernel_plant() for e in fresh]
@@ -584,44 +715,41 @@ def run_batch(estimator, y, w=None, *, nruns=None, workers=None,
         out, done, theta, P, xf = _run_kernel_batch(
             nruns, nsteps, plant, signals, limits, [e.subsystem for e in fresh],
             {recmap[nm] for nm in rec_names}, nwk, x0, np.zeros((1, nv)))
+        diverged = _kernel_divergence(out, done, nsteps, bounds)
+        _report(owner, nruns, diverged, {})
         return BatchCorrectedModelResult(
             time=time, y=np.broadcast_to(Y, (nruns, nsteps, ny)),
             yhat=out["y"], z=out["z"], v=out["u_applied"], xhat=out["x"], theta=out["theta"],
             completed=done, xhat_final=xf, theta_final=theta, P_final=P, fast=True,
-            workers=nwk)
+            workers=nwk, diverged_at=diverged)
 
-    recs = {nm: None for nm in _SIGNALS_CM}
+    # the streaming loop, one run after the other; a run that raises is recorded, not fatal
+    recs = {nm: (np.full((nruns, nsteps, widths[nm]), np.nan) if nm in rec_names else None)
+            for nm in _SIGNALS_CM}
     done = np.zeros(nruns, dtype=np.int64)
-    xf, thetas, Ps = [], [], []
+    xf, thetas, Ps = [None] * nruns, [None] * nruns, [None] * nruns
+    diverged, failures = [None] * nruns, {}
     for b in range(nruns):
-        est = fresh[b] if len(fresh) > 1 else (_fresh(fresh[0]) if b else fresh[0])
-        Yb = pick(Y, b)
-        Wb = None if W is None else pick(W, b)
-        lt = est.subsystem.ltheta
-        res = CorrectedModelResult.empty(nsteps, ny, nv, nx, lt)
-        for arr in (res.yhat, res.z, res.v, res.xhat, res.theta):
-            arr[...] = np.nan
-        k = 0
+        est = res = None
         try:
-            for k in range(nsteps):
-                res.xhat[k] = est.xhat
-                res.v[k] = est.step(Yb[k], None if Wb is None else Wb[k])
-                res.yhat[k], res.z[k] = est.yhat, est.z
-                res.theta[k] = est.subsystem.theta
-            k = nsteps
-        except ValueError:
-            if k == 0:
-                raise            # not a run that diverged: an estimator that does not fit
-            res.xhat[k] = np.nan
-        done[b] = k
+            est = fresh[b] if len(fresh) > 1 else (_fresh(fresh[0]) if b else fresh[0])
+            res = CorrectedModelResult.empty(nsteps, ny, nv, nx, est.subsystem.ltheta)
+            done[b], diverged[b], error = _stream_corrected_run(
+                est, pick(Y, b), None if W is None else pick(W, b), bounds[b], res)
+        except Exception as exc:  # noqa: BLE001 - a failing run must not lose the others
+            error = exc
+        if error is not None:
+            failures[b] = _message(error)
+        if res is None:
+            continue
         for nm in rec_names:
-            if recs[nm] is None:
-                recs[nm] = np.full((nruns,) + getattr(res, nm).shape, np.nan)
             recs[nm][b] = getattr(res, nm)
-        xf.append(est.xhat.copy())
-        thetas.append(est.subsystem.theta.copy())
-        Ps.append(est.subsystem.P.copy())
+        xf[b] = est.xhat.copy()
+        thetas[b] = est.subsystem.theta.copy()
+        Ps[b] = est.subsystem.P.copy()
+    _report(owner, nruns, diverged, failures)
     return BatchCorrectedModelResult(time=time, y=np.broadcast_to(Y, (nruns, nsteps, ny)),
-                                     completed=done, xhat_final=np.array(xf),
-                                     theta_final=np.array(thetas), P_final=np.array(Ps),
-                                     fast=False, workers=1, **recs)
+                                     completed=done, xhat_final=_stack_or_none(xf),
+                                     theta_final=_stack_or_none(thetas),
+                                     P_final=_stack_or_none(Ps), fast=False, workers=1,
+                                     diverged_at=diverged, failures=failures, **recs)

@@ -8,15 +8,24 @@
 - `DIVERGENCE_BOUND`: a signal or state entry larger than this in magnitude
   counts as diverged (well below float overflow, far above any physical signal
   of the library's examples).
+- `RUN_GROWTH`: a whole run also diverges when a signal or state exceeds this
+  multiple of the run's data scale (see `retrocost._divergence.run_bound`).
 """
 
 from __future__ import annotations
 
-__all__ = ["DIVERGENCE_BOUND", "DivergenceError", "DivergenceWarning"]
+__all__ = ["DIVERGENCE_BOUND", "RUN_GROWTH", "DivergenceError", "DivergenceWarning"]
 
 #: |value| above this counts as divergence (finite values beyond it overflow
 #: within a few more products of the RLS update).
 DIVERGENCE_BOUND = 1e100
+
+#: A whole run (``simulate``, ``run``, batches) also counts as diverged once a
+#: signal or state exceeds RUN_GROWTH times the scale of its data, 1 + the
+#: largest magnitude among the records and initial state it was given (a loop
+#: growing by 1.2 per sample reaches it in about 150 samples, long before
+#: DIVERGENCE_BOUND; no converging run of the library comes within 1e6 of it).
+RUN_GROWTH = 1e12
 
 
 class DivergenceError(ArithmeticError):

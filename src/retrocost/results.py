@@ -31,6 +31,10 @@ class SimulationResult:
         Plant state at each sample (before the update).
     theta : ndarray, shape (nsteps, ltheta) or None
         Controller parameters after each step.
+    diverged_at : int or None
+        First sample at which the plant state, a signal or theta became
+        non-finite or exceeded `retrocost.errors.DIVERGENCE_BOUND` (None if the
+        run did not diverge). Rows from that sample on are NaN.
     """
 
     time: np.ndarray
@@ -41,6 +45,7 @@ class SimulationResult:
     u_applied: np.ndarray
     x: np.ndarray
     theta: np.ndarray | None = None
+    diverged_at: int | None = None
 
     @property
     def nsteps(self) -> int:

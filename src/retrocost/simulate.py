@@ -4,30 +4,107 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import fail
+from ._divergence import blank_from, first_divergence, is_diverged, run_bound, warn_diverged
+from ._validation import as_finite_vector, as_real_array, check_bool, fail, fail_type
 from .core._fastpath import as_c, engine_kernel_ready, run_engine_loop
 from .core.lti import as_discrete_ss
+from .errors import DIVERGENCE_BOUND, DivergenceError
 from .results import SimulationResult
 
-__all__ = ["simulate", "as_signal"]
+__all__ = ["simulate", "as_signal", "check_plant", "check_controller", "check_limits"]
 
 
 def as_signal(owner: str, name: str, value, nsteps: int | None, width: int) -> np.ndarray:
     """Return a signal as a float array of shape (nsteps, width).
 
     Accepts shape (nsteps,) when width == 1, or (nsteps, width). With
-    ``nsteps=None`` the length is taken from `value`.
+    ``nsteps=None`` the length is taken from `value` (at least one sample).
+    Strings, bools and complex values are refused, and so are NaN, inf and
+    entries beyond `DIVERGENCE_BOUND`.
     """
-    arr = np.asarray(value, dtype=float)
+    want = f"({'nsteps' if nsteps is None else nsteps}, {width})"
+    rule = f"a real array of shape {want}" + (" or (nsteps,)" if width == 1 else "")
+    arr = as_real_array(owner, name, value, finite=False, rule=rule)
     if arr.ndim == 1 and width == 1:
         arr = arr[:, None]
-    if arr.ndim != 2 or arr.shape[1] != width or (nsteps is not None and arr.shape[0] != nsteps):
-        want = f"({'nsteps' if nsteps is None else nsteps}, {width})"
-        raise fail(owner, name, f"an array of shape {want}" + (" or (nsteps,)" if width == 1 else ""),
-                   f"shape {arr.shape}")
+    if arr.ndim != 2 or arr.shape[1] != width or (nsteps is not None and arr.shape[0] != nsteps) \
+            or arr.shape[0] == 0:
+        raise fail(owner, name, rule + ", at least one sample", f"shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise fail(owner, name, "finite (no NaN or inf)", arr)
+    if np.max(np.abs(arr)) > DIVERGENCE_BOUND:
+        raise fail(owner, name, f"at most {DIVERGENCE_BOUND:.0e} in magnitude", arr)
     return arr
+
+
+# -- argument checks shared with simulate_batch ------------------------------------
+def check_plant(owner: str, sys, name: str = "sys"):
+    """`sys` as a `DiscreteSS`: discrete time, finite arrays, strictly proper."""
+    ss = as_discrete_ss(sys, owner, name)
+    for M in (ss.A, ss.B, ss.C, ss.D):
+        if not np.all(np.isfinite(M)):
+            raise fail(owner, name, "a system with finite state-space arrays", M)
+    if np.any(ss.D):
+        raise fail(owner, name, "strictly proper (D = 0)", ss.D)
+    return ss
+
+
+def check_controller(owner: str, controller, m: int, p: int, name: str = "controller"):
+    """A controller with callable ``step`` and ``reset``, sized to the plant when it says its sizes."""
+    for meth in ("step", "reset"):
+        if not callable(getattr(controller, meth, None)):
+            raise fail_type(owner, name, "a retrocost controller (an object with step(z, ...) "
+                            "and reset(), e.g. RCAC)", type(controller).__name__)
+    sizes = {k: getattr(controller, k) for k in ("lz", "ly", "lu")
+             if isinstance(getattr(controller, k, None), (int, np.integer))}
+    want = {"lz": p, "ly": p, "lu": m}
+    if any(sizes[k] != want[k] for k in sizes):
+        raise fail(owner, name, f"sized to the plant (lz = ly = {p} outputs, lu = {m} inputs)",
+                   ", ".join(f"{k}={v}" for k, v in sizes.items()))
+
+
+def check_limits(owner: str, name: str, limits, m: int):
+    """(low, high) of shape (m,) each, or None: no NaN, low <= high (inf allowed)."""
+    if limits is None:
+        return None
+    rule = f"a pair (low, high) of scalars or arrays of shape ({m},)"
+    if isinstance(limits, (str, bytes)) or not hasattr(limits, "__len__") or len(limits) != 2:
+        raise fail_type(owner, name, rule, limits)
+    out = []
+    for b in limits:
+        arr = as_real_array(owner, name, b, finite=False, rule=rule)
+        try:
+            arr = np.broadcast_to(arr, (m,)).copy()
+        except ValueError:
+            raise fail(owner, name, rule, f"shape {arr.shape}") from None
+        if np.any(np.isnan(arr)):
+            raise fail(owner, name, "(low, high) without NaN (use -inf/inf for no bound)",
+                       limits)
+        out.append(arr)
+    lo, hi = out
+    if np.any(lo > hi):
+        raise fail(owner, name, "(low, high) with low <= high", limits)
+    return lo, hi
+
+
+def check_disturbance_matrix(owner: str, Bw, B: np.ndarray) -> np.ndarray:
+    """Bw as (n, lw): default B; a (lw, n) array is transposed."""
+    n = B.shape[0]
+    if Bw is None:
+        return B
+    Bw_arr = np.atleast_2d(as_real_array(owner, "Bw", Bw, rule=f"a real array with {n} rows"))
+    if Bw_arr.ndim != 2:
+        raise fail(owner, "Bw", f"a real array with {n} rows", f"shape {Bw_arr.shape}")
+    if Bw_arr.shape[0] != n and Bw_arr.shape[1] == n:
+        Bw_arr = Bw_arr.T
+    if Bw_arr.shape[0] != n:
+        raise fail(owner, "Bw", f"an array with {n} rows", f"shape {Bw_arr.shape}")
+    return Bw_arr
+
+
+def check_fast(owner: str, fast) -> None:
+    if fast is not None and not isinstance(fast, (bool, np.bool_)):
+        raise fail_type(owner, "fast", "None, True or False", fast)
 
 
 def simulate(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_limits=None,
@@ -43,6 +120,7 @@ def simulate(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_limits=N
         Discrete-time plant from u to y, strictly proper (D = 0).
     controller : RCAC or any object with ``step(z, ...)`` and ``reset()``
         Reset at the start (unless ``reset=False``); its settings are not changed.
+        A controller that states its sizes (``lz``, ``ly``, ``lu``) must fit the plant.
     r : array_like, shape (nsteps,) or (nsteps, lz)
         Command; its length sets the number of samples. Use zeros for pure
         disturbance rejection.
@@ -55,8 +133,10 @@ def simulate(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_limits=N
     v : array_like, shape (nsteps, lz), optional
         Measurement noise added to y.
     u_limits : tuple (low, high), optional
-        Actuator saturation; the saturated control is applied to the plant and
-        passed back to the controller as ``u_applied`` at the next step.
+        Actuator saturation, scalars or arrays of shape (lu,) (``-np.inf`` /
+        ``np.inf`` for no bound; NaN refused); the saturated control is applied
+        to the plant and passed back to the controller as ``u_applied`` at the
+        next step.
     reset : bool
         Reset the controller first (default True).
     fast : bool, optional
@@ -66,7 +146,7 @@ def simulate(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_limits=N
         dense regressor) sized to the plant, else the streaming loop. True:
         require the kernel. False: always the streaming loop. Both give the
         same result to rounding (tests/test_fastpath.py) and leave the
-        controller in the same state.
+        controller in the same state (for a run that did not diverge).
 
     Returns
     -------
@@ -74,6 +154,11 @@ def simulate(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_limits=N
         Arrays indexed (time, signal): ``res.z``, ``res.u`` (commanded),
         ``res.u_applied``, ``res.y``, ``res.r``, ``res.x`` and ``res.theta``
         (when the controller has one). ``res.plot()`` draws z, u and theta.
+        ``res.diverged_at`` is None, or the first sample at which the plant
+        state, a signal or theta became non-finite or exceeded
+        `retrocost.errors.DIVERGENCE_BOUND`; the rows from there on are NaN,
+        a `DivergenceWarning` names the sample, and the controller is left in
+        the state it diverged in (reset it before reuse).
 
     Raises
     ------
@@ -89,32 +174,20 @@ def simulate(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_limits=N
     (500, 1)
     """
     owner = "simulate"
-    ss = as_discrete_ss(sys, owner)
-    if np.any(ss.D):
-        raise fail(owner, "sys", "strictly proper (D = 0)", ss.D)
-    B = ss.B
+    ss = check_plant(owner, sys)
     n, m, p = ss.nstates, ss.ninputs, ss.noutputs
-    r_arr = np.asarray(r, dtype=float)
-    R = as_signal(owner, "r", r_arr, None, p)
+    check_controller(owner, controller, m, p)
+    R = as_signal(owner, "r", r, None, p)
     nsteps = R.shape[0]
-    x = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(-1).copy()
-    if x.shape != (n,):
-        raise fail(owner, "x0", f"an array of shape ({n},)", f"shape {x.shape}")
-    W = None
+    x = np.zeros(n) if x0 is None else as_finite_vector(owner, "x0", x0, n)
+    Bw_arr = W = None
     if w is not None:
-        Bw_arr = B if Bw is None else np.atleast_2d(np.asarray(Bw, dtype=float))
-        if Bw_arr.shape[0] != n:
-            Bw_arr = Bw_arr.T if Bw_arr.shape[1] == n else Bw_arr
-        if Bw_arr.shape[0] != n:
-            raise fail(owner, "Bw", f"an array with {n} rows", f"shape {Bw_arr.shape}")
+        Bw_arr = check_disturbance_matrix(owner, Bw, ss.B)
         W = as_signal(owner, "w", w, nsteps, Bw_arr.shape[1])
     V = None if v is None else as_signal(owner, "v", v, nsteps, p)
-    if u_limits is not None:
-        lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), (m,)) for b in u_limits)
-        if np.any(lo > hi):
-            raise fail(owner, "u_limits", "(low, high) with low <= high", u_limits)
-    if fast is not None and not isinstance(fast, (bool, np.bool_)):
-        raise fail(owner, "fast", "None, True or False", fast)
+    limits = check_limits(owner, "u_limits", u_limits, m)
+    check_fast(owner, fast)
+    reset = check_bool(owner, "reset", reset)
     use_kernel = False
     if fast is None or fast:
         use_kernel = (engine_kernel_ready(controller) and controller.lz == p
@@ -125,22 +198,27 @@ def simulate(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_limits=N
                        fast)
     if reset:
         controller.reset()
+    bound = run_bound(R, W, V, x)
     if use_kernel:
-        return _simulate_kernel(ss, controller, R, x, W, Bw_arr if W is not None else None, V,
-                                None if u_limits is None else (lo, hi))
-
-    res, done, error = _simulate_stream(ss, controller, R, x, W, Bw_arr if W is not None else None,
-                                        V, None if u_limits is None else (lo, hi))
-    if error is not None:
-        raise error
+        res = _simulate_kernel(ss, controller, R, x, W, Bw_arr, V, limits, bound)
+    else:
+        res, _, error = _simulate_stream(ss, controller, R, x, W, Bw_arr, V, limits, bound)
+        if error is not None:
+            raise error
+    if res.diverged_at is not None:
+        warn_diverged(owner, res.diverged_at, bound, "the closed loop's signals or state")
     return res
 
 
-def _simulate_stream(ss, controller, R, x, W, Bw, V, limits):
-    """The streaming loop; returns (result, samples done, the step's ValueError or None).
+def _simulate_stream(ss, controller, R, x, W, Bw, V, limits, bound):
+    """The streaming loop; returns (result, samples done, error or None).
 
-    A ValueError of ``controller.step`` (a non-finite signal) ends the loop; the
-    rows from that sample on are left NaN.
+    Stops at the first diverged sample (``res.diverged_at``): sample k
+    diverges when the plant state x(k), y(k) or z(k) is non-finite or beyond
+    `bound` (checked before the controller sees z), when the controller raises
+    `DivergenceError`, or when its u(k) or theta diverges. Any other exception
+    of ``controller.step`` ends the loop too and is returned (the rows from
+    that sample on are NaN).
     """
     A, B, C = ss.A, ss.B, ss.C
     n, m, p = ss.nstates, ss.ninputs, ss.noutputs
@@ -153,39 +231,61 @@ def _simulate_stream(ss, controller, R, x, W, Bw, V, limits):
     X = np.full((nsteps, n), np.nan)
     TH = np.full((nsteps, np.size(controller.theta)), np.nan) if has_theta else None
     ua_prev = None
-    error = None
-    for k in range(nsteps):
-        y = C @ x
-        if V is not None:
-            y = y + V[k]
-        z = y - R[k]
-        try:
-            if limits is None:
-                u = controller.step(z)
-                ua = u
-            else:
-                u = (controller.step(z, u_applied=ua_prev) if ua_prev is not None
-                     else controller.step(z))
-                ua = np.clip(u, *limits)
-                ua_prev = ua
-        except ValueError as exc:
-            error = exc
-            break
-        X[k] = x
-        x = A @ x + B @ ua
-        if W is not None:
-            x = x + Bw @ W[k]
-        Y[k], Z[k], U[k], Ua[k] = y, z, u, ua
-        if has_theta:
-            TH[k] = controller.theta
-    else:
-        k = nsteps
+    diverged = error = None
+    k = nsteps
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(nsteps):
+            y = C @ x
+            if V is not None:
+                y = y + V[k]
+            z = y - R[k]
+            if is_diverged(x, bound) or is_diverged(y, bound) or is_diverged(z, bound):
+                diverged = k
+                break
+            try:
+                if limits is None or ua_prev is None:
+                    u = controller.step(z)
+                else:
+                    u = controller.step(z, u_applied=ua_prev)
+                u = _control_vector(u, m)
+            except DivergenceError:
+                diverged = k
+                break
+            except Exception as exc:  # noqa: BLE001 - handed to the caller with the rows so far
+                error = exc
+                break
+            if is_diverged(u, bound) or (has_theta and is_diverged(controller.theta, bound)):
+                diverged = k
+                break
+            ua = u if limits is None else np.clip(u, *limits)
+            ua_prev = ua
+            X[k] = x
+            x = A @ x + B @ ua
+            if W is not None:
+                x = x + Bw @ W[k]
+            Y[k], Z[k], U[k], Ua[k] = y, z, u, ua
+            if has_theta:
+                TH[k] = controller.theta
+        else:
+            k = nsteps
     res = SimulationResult(time=np.arange(nsteps) * ss.dt, r=R, y=Y, z=Z, u=U,
-                           u_applied=Ua, x=X, theta=TH)
+                           u_applied=Ua, x=X, theta=TH, diverged_at=diverged)
     return res, k, error
 
 
-def _simulate_kernel(ss, controller, R, x, W, Bw, V, limits) -> SimulationResult:
+def _control_vector(u, m: int) -> np.ndarray:
+    """The controller's output as a float vector of length m (a clear error otherwise)."""
+    try:
+        arr = np.asarray(u, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.shape != (m,):
+        raise fail("simulate", "controller", f"a controller whose step returns {m} control "
+                   "value(s)", u)
+    return arr
+
+
+def _simulate_kernel(ss, controller, R, x, W, Bw, V, limits, bound) -> SimulationResult:
     """`simulate` through `closed_loop_run` (same arithmetic per step as the loop)."""
     n, m, p = ss.nstates, ss.ninputs, ss.noutputs
     nsteps = R.shape[0]
@@ -198,16 +298,21 @@ def _simulate_kernel(ss, controller, R, x, W, Bw, V, limits) -> SimulationResult
     ua_prev = np.zeros(m)
     done, rec = run_engine_loop(controller, A, B, C, Bw_k, W_k, V_k, as_c(R), x, lo, hi,
                                 limits is not None, ua_prev, False)
-    if done < nsteps:
-        # a non-finite z or u: let the streaming step raise its own error
-        y = C @ x + (V[done] if V is not None else 0.0)
-        z = y - R[done]
-        if limits is not None and done > 0:
-            controller.step(z, u_applied=ua_prev)
-        else:
-            controller.step(z)
-        raise fail("simulate", "sys", "a plant whose closed loop stays finite",
-                   f"a non-finite signal at sample {done}")
-    return SimulationResult(time=np.arange(nsteps) * ss.dt, r=R, y=rec["y"], z=rec["z"],
+    return _kernel_result(ss.dt, R, rec, done, bound)
+
+
+def _kernel_result(dt, R, rec, done, bound) -> SimulationResult:
+    """The kernel's records as a result: rows from the first diverged sample on are NaN.
+
+    The kernel stops at the first non-finite z or u (`done` < nsteps); a row
+    beyond `DIVERGENCE_BOUND` before that is the divergence as well, as in the
+    streaming loop (the controller's state then is the kernel's, further on).
+    """
+    nsteps = R.shape[0]
+    k = first_divergence(rec["x"], rec["y"], rec["z"], rec["u"], rec["theta"], stop=done,
+                         bound=bound)
+    diverged = k if k is not None else (done if done < nsteps else None)
+    blank_from(diverged, rec["x"], rec["y"], rec["z"], rec["u"], rec["u_applied"], rec["theta"])
+    return SimulationResult(time=np.arange(nsteps) * dt, r=R, y=rec["y"], z=rec["z"],
                             u=rec["u"], u_applied=rec["u_applied"], x=rec["x"],
-                            theta=rec["theta"])
+                            theta=rec["theta"], diverged_at=diverged)

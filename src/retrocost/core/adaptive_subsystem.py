@@ -103,6 +103,7 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
     _state_attrs = ("theta", "P", "Phi", "u", "Phi_f", "u_f", "zhat", "k", "lam_k",
                     "_Phi_hist", "_ua_hist")
     _state_children = ("regressor",)
+    _psd_state = ("P",)
 
     def __init__(self, regressor: Regressor, Nf, *, Rtheta=1.0, Rz=1.0, Ru=0.0,
                  lam=1.0, hold=0, theta0=None, forgetting="constant", trace_max=None):

@@ -55,7 +55,14 @@ class StreamingBase:
         return state
 
     def set_state(self, state: dict) -> None:
-        """Restore a state produced by `get_state` of an object with equal settings."""
+        """Restore a state produced by `get_state` of an object with equal settings.
+
+        The whole state (children included) is validated first
+        (`retrocost._validation.validate_state`: keys, shapes, finiteness,
+        counters, covariances); a rejected state leaves the object unchanged.
+        """
+        from .._validation import validate_state
+        validate_state(self, state)
         for name in self._state_attrs:
             value = state[name]
             current = getattr(self, name)

@@ -16,12 +16,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import as_finite_vector, fail
+from .._divergence import (blank_from, divergence_error, first_divergence, is_diverged,
+                           run_bound, warn_diverged)
+from .._validation import as_finite_vector, check_bool, fail, fail_type
 from ..core._fastpath import as_c, engine_kernel_ready, run_engine_loop
 from ..core.adaptive_subsystem import AdaptiveSubsystem
 from ..core.base import StreamingBase
+from ..errors import DivergenceError
 from ..core.model_copy import LinearModelCopy, as_model_copy
 from ..plotting import new_figure, plot_signals
+from ..simulate import as_signal, check_fast, check_limits
 
 __all__ = ["CorrectedModel", "CorrectedModelResult", "CorrectedModelView"]
 
@@ -88,16 +92,7 @@ class CorrectedModel(StreamingBase):
                        f"lz={subsystem.lz}, lu={subsystem.lu}")
         self._x0 = (np.zeros(self._model.nx) if x0 is None
                     else as_finite_vector(owner, "x0", x0, self._model.nx).copy())
-        self._limits = None
-        if v_limits is not None:
-            try:
-                lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), (self._model.nv,)).copy()
-                          for b in v_limits)
-            except (TypeError, ValueError):
-                raise fail(owner, "v_limits", "a pair (low, high)", v_limits) from None
-            if np.any(lo > hi) or np.any(np.isnan(lo)) or np.any(np.isnan(hi)):
-                raise fail(owner, "v_limits", "(low, high) with low <= high", v_limits)
-            self._limits = (lo, hi)
+        self._limits = check_limits(owner, "v_limits", v_limits, self._model.nv)
         self.reset()
 
     @property
@@ -131,27 +126,50 @@ class CorrectedModel(StreamingBase):
         owner = type(self).__name__
         m = self._model
         y = as_finite_vector(owner, "y", y, m.ny)
+        w = self._read_w(owner, w)
+        sub = self.subsystem
+        yr = (None if regressor_y is None
+              else as_finite_vector(owner, "regressor_y", regressor_y, sub.ly))
+        # everything is checked; from here on only the object's own numbers can fail
+        k = self.k
+        with np.errstate(over="ignore", invalid="ignore"):
+            yhat = _model_vector(m.output(self.xhat, w), m.ny, owner, "the model's output h")
+            if is_diverged(yhat):
+                raise divergence_error(owner, "the model output yhat", k)
+            z = yhat - y
+            if is_diverged(z):
+                raise divergence_error(owner, "the residual z = yhat - y", k)
+            if yr is None and self.regressor_signal is not None:
+                yr = _model_vector(self.regressor_signal(self.xhat, w), sub.ly, owner,
+                                   "`regressor_signal`")
+                if is_diverged(yr):
+                    raise divergence_error(owner, "the regressor signal", k)
+            if self._limits is None:
+                v = sub.step(z, y=yr)
+            else:
+                v = np.clip(sub.step(z, y=yr, u_applied=self.v if self.k else None),
+                            *self._limits)
+            if is_diverged(v):
+                raise divergence_error(owner, "the adaptive signal v", k)
+            x_next = _model_vector(m.advance(self.xhat, v, w), m.nx, owner,
+                                   "the model's update f")
+            if is_diverged(x_next):
+                raise divergence_error(owner, "the model state xhat", k)
+        self.xhat = x_next
+        self.yhat, self.z, self.v = yhat, z, np.array(v, dtype=float)
+        self.k += 1
+        return self.v.copy()
+
+    def _read_w(self, owner, w):
+        m = self._model
         if m.nw:
             if w is None:
-                raise fail(owner, "w", f"given each step (the model has {m.nw} known inputs)", None)
-            w = as_finite_vector(owner, "w", w, m.nw)
-        yhat = m.output(self.xhat, w)
-        z = yhat - y
-        if regressor_y is not None:
-            yr = regressor_y
-        elif self.regressor_signal is not None:
-            yr = self.regressor_signal(self.xhat, w)
-        else:
-            yr = None
-        if self._limits is None:
-            v = self.subsystem.step(z, y=yr)
-        else:
-            v = np.clip(self.subsystem.step(z, y=yr, u_applied=self.v if self.k else None),
-                        *self._limits)
-        self.xhat = m.advance(self.xhat, v, w)
-        self.yhat, self.z, self.v = yhat, z, v
-        self.k += 1
-        return v.copy()
+                raise fail(owner, "w", f"given each step (the model has {m.nw} known inputs)",
+                           None)
+            return as_finite_vector(owner, "w", w, m.nw)
+        if w is not None and np.size(w):
+            raise fail(owner, "w", "None (the model has no known inputs)", w)
+        return None
 
     def run(self, y, w=None, *, regressor_y=None, reset: bool = True,
             fast=None) -> "CorrectedModelResult":
@@ -165,38 +183,70 @@ class CorrectedModel(StreamingBase):
         (`core._kernels.closed_loop_run`), with the same result to rounding and
         the same final state as the streaming loop; ``fast=False`` forces the
         loop, ``fast=True`` requires the kernel.
+
+        Records are checked before anything changes (real, finite, of the
+        right shape). A run whose model state, signals or theta diverge stops
+        there: ``res.diverged_at`` names the sample, the rows from it on are
+        NaN and a `DivergenceWarning` is issued.
         """
-        Y = np.asarray(y, dtype=float).reshape(len(y), -1)
-        W = None if w is None else np.asarray(w, dtype=float).reshape(len(w), -1)
+        owner = type(self).__name__
+        m = self._model
+        Y = as_signal(owner, "y", y, None, m.ny)
+        n = Y.shape[0]
+        W = None
+        if m.nw:
+            if w is None:
+                raise fail(owner, "w", f"given (the model has {m.nw} known inputs)", None)
+            W = as_signal(owner, "w", w, n, m.nw)
+        elif w is not None and np.size(w):
+            raise fail(owner, "w", "None (the model has no known inputs)", f"shape {np.shape(w)}")
         R = (None if regressor_y is None
-             else np.asarray(regressor_y, dtype=float).reshape(len(regressor_y), -1))
-        if R is not None and R.shape[0] != Y.shape[0]:
-            raise fail(type(self).__name__, "regressor_y",
-                       f"an array with one row per sample ({Y.shape[0]})", f"shape {R.shape}")
-        if fast is not None and not isinstance(fast, (bool, np.bool_)):
-            raise fail(type(self).__name__, "fast", "None, True or False", fast)
+             else as_signal(owner, "regressor_y", regressor_y, n, self.subsystem.ly))
+        check_fast(owner, fast)
+        reset = check_bool(owner, "reset", reset)
         use_kernel = False
         if fast is None or fast:
             use_kernel = R is None and self.kernel_ready(Y, W)
             if fast and not use_kernel:
-                raise fail(type(self).__name__, "fast",
+                raise fail(owner, "fast",
                            "False or None here (the kernel needs a LinearModelCopy, an "
                            "AdaptiveSubsystem with a DenseRegressor and finite records of the "
                            "right shape)", fast)
         if reset:
             self.reset()
+        bound = run_bound(Y, W, R, self.xhat)
         if use_kernel:
-            return self._run_kernel(Y, W)
+            out = self._run_kernel(Y, W, bound)
+        else:
+            out = self._run_stream(Y, W, R, bound)
+        if out.diverged_at is not None:
+            warn_diverged(owner, out.diverged_at, bound, "the model copy's signals or state")
+        return out
+
+    def _run_stream(self, Y, W, R, bound) -> "CorrectedModelResult":
+        """The streaming loop of `run`; stops at the first diverged sample."""
         n = Y.shape[0]
         out = CorrectedModelResult.empty(n, self._model.ny, self._model.nv, self._model.nx,
                                          self.subsystem.ltheta)
+        out.y[:] = Y
+        diverged = None
         for k in range(n):
             out.xhat[k] = self.xhat
             wk = None if W is None else W[k]
-            out.v[k] = (self.step(Y[k], wk) if R is None
-                        else self.step(Y[k], wk, regressor_y=R[k]))
-            out.y[k], out.yhat[k], out.z[k] = Y[k], self.yhat, self.z
+            try:
+                out.v[k] = (self.step(Y[k], wk) if R is None
+                            else self.step(Y[k], wk, regressor_y=R[k]))
+            except DivergenceError:
+                diverged = k
+                break
+            out.yhat[k], out.z[k] = self.yhat, self.z
             out.theta[k] = self.subsystem.theta
+            if first_divergence(out.xhat[k:k + 1], out.yhat[k:k + 1], out.v[k:k + 1],
+                                out.theta[k:k + 1], bound=bound) is not None:
+                diverged = k
+                break
+        blank_from(diverged, out.yhat, out.z, out.v, out.xhat, out.theta)
+        out.diverged_at = diverged
         return out
 
     def kernel_ready(self, Y=None, W=None) -> bool:
@@ -228,7 +278,7 @@ class CorrectedModel(StreamingBase):
             return as_c(W), as_c(W @ m.Dw.T), as_c(Y)
         return np.zeros((0, 0)), np.zeros((0, m.ny)), as_c(Y)
 
-    def _run_kernel(self, Y, W) -> "CorrectedModelResult":
+    def _run_kernel(self, Y, W, bound) -> "CorrectedModelResult":
         m = self._model
         A, Bv, C, Bw = self.kernel_plant()
         W_k, V_k, R_k = self.kernel_signals(Y, W)
@@ -243,13 +293,34 @@ class CorrectedModel(StreamingBase):
         if done:
             self.yhat, self.z = rec["y"][done - 1].copy(), rec["z"][done - 1].copy()
             self.v = ua_prev.copy()
-        if done < n:
-            # the loop became non-finite: the streaming step raises its own error
-            self.step(Y[done], None if W is None else W[done])
-            raise fail(type(self).__name__, "y", "a record the model copy can follow",
-                       f"a non-finite signal at sample {done}")
-        return CorrectedModelResult(np.arange(n, dtype=float), Y.copy(), rec["y"], rec["z"],
-                                    rec["u_applied"], rec["x"], rec["theta"])
+        return _kernel_result(Y, rec, done, bound)
+
+
+def _kernel_result(Y, rec, done, bound) -> "CorrectedModelResult":
+    """The kernel's records as a result, NaN from the first diverged sample on.
+
+    The kernel stops at a non-finite signal (`done` < nsteps); a recorded row
+    beyond `bound` before that is the divergence as well (as in `_run_stream`).
+    """
+    n = Y.shape[0]
+    k = first_divergence(rec["x"], rec["y"], rec["u_applied"], rec["theta"], stop=done,
+                         bound=bound)
+    diverged = k if k is not None else (done if done < n else None)
+    blank_from(diverged, rec["y"], rec["z"], rec["u_applied"], rec["x"], rec["theta"])
+    return CorrectedModelResult(np.arange(n, dtype=float), Y.copy(), rec["y"], rec["z"],
+                                rec["u_applied"], rec["x"], rec["theta"], diverged)
+
+
+def _model_vector(value, size, owner, what) -> np.ndarray:
+    """A model copy's output as a new float vector of `size` (a clear error otherwise)."""
+    try:
+        arr = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.shape != (size,):
+        raise fail(owner, "model", f"a model whose {what} returns {size} real value(s)",
+                   value if arr is None else f"shape {np.shape(value)}")
+    return arr
 
 
 class CorrectedModelView:
@@ -311,6 +382,11 @@ class CorrectedModelResult:
     xhat : ndarray (nsteps, nx)
         Model state at each sample (before its update).
     theta : ndarray (nsteps, ltheta)
+    diverged_at : int or None
+        First sample at which the model copy's state or signals (or theta)
+        became non-finite or exceeded the run's bound
+        (`retrocost._divergence.run_bound`); None if the run did not diverge.
+        Rows from that sample on are NaN.
     """
 
     time: np.ndarray
@@ -320,6 +396,7 @@ class CorrectedModelResult:
     v: np.ndarray
     xhat: np.ndarray
     theta: np.ndarray
+    diverged_at: int | None = None
 
     @classmethod
     def empty(cls, n, ny, nv, nx, lt):

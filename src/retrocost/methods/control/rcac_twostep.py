@@ -67,6 +67,7 @@ class TwoStepRCAC(StepSignals, StreamingBase):
     _state_attrs = ("theta", "P", "Phi", "u", "Uhat", "eta", "k", "_Phi_past", "_u_past",
                     "_window_rows", "_z_past")
     _state_children = ("regressor",)
+    _psd_state = ("P",)
 
     def __init__(self, nc, Hbar, *, delays=None, stack="controls", eta0=0.0, fit="rls",
                  fit_delays="all",

@@ -164,6 +164,7 @@ class GillijnsDeMoorFilter(StreamingBase):
     """
 
     _state_attrs = ("x", "P", "xp", "Pp", "d", "Pd", "k")
+    _psd_state = ("P", "Pp", "Pd")
     delay = 1
 
     def __init__(self, sys, *, Q=0.0, R=1.0, P0=1.0, x0=None):

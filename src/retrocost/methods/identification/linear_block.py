@@ -48,12 +48,12 @@ class DelayedMap:
         self.static_map = static_map
 
     def f(self, x, v, w):
-        return np.asarray(v, dtype=float).reshape(1)
+        return np.array(v, dtype=float).reshape(1)          # a copy: x must not alias v
 
     def h(self, x, w):
         if self.static_map is None:
-            return np.asarray(x, dtype=float).reshape(1)
-        return np.asarray(self.static_map(np.asarray(x, dtype=float)), dtype=float).reshape(1)
+            return np.array(x, dtype=float).reshape(1)      # a copy: yhat must not alias x
+        return np.array(self.static_map(np.asarray(x, dtype=float)), dtype=float).reshape(1)
 
     def model_copy(self) -> NonlinearModelCopy:
         return NonlinearModelCopy(self.f, self.h, nx=1, nv=1, ny=1)

@@ -153,6 +153,7 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
 
     _state_attrs = ("theta_fit", "P_fit", "estimates", "v_rec", "y0hat", "k", "_Phi_prev")
     _state_children = ("loop",)
+    _psd_state = ("P_fit",)
     _loop_attr = "loop"
 
     def __init__(self, model, Nf=None, *, structure="iir", order=None, k0=None,

@@ -106,6 +106,7 @@ class SEIFilmRefinement(StreamingBase):
 
     _state_attrs = ("theta_fit", "P_fit", "G", "k")
     _state_children = ("reconstruction",)
+    _psd_state = ("P_fit",)
     J0_UNIT = 1e-3          # A/m^2: the fit works in these units
     G_UNIT = NM / 1e-3      # nm per (1e-3 A/m^2)
 

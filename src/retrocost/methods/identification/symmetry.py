@@ -213,6 +213,7 @@ class SymmetrySearch(StreamingBase):
     """
 
     _state_attrs = ("_buf", "k", "beta")
+    _nan_state = ("beta",)
 
     def __init__(self, period):
         self.period = period
