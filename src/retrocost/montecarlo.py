@@ -4,6 +4,13 @@ Run i always gets the random stream of ``SeedSequence(seed, spawn_key=(i,))``
 (the i-th child of ``SeedSequence(seed)``), so its result depends only on the
 base seed and its index, never on how runs are chunked or which worker ran
 them. Results come back ordered by run index.
+
+A run that raises does not lose the others: its error message is recorded in
+``MonteCarloResult.failures`` (its result is None), on Dask as well as
+serially, including a task lost with its worker (``raise_on_error=True``
+restores raising at the first failure). Runs whose result reports a
+divergence (a ``diverged_at`` attribute or key that is not None, e.g. a
+`SimulationResult`) are listed in ``MonteCarloResult.diverged_at``.
 """
 
 from __future__ import annotations
@@ -13,11 +20,13 @@ import logging
 import math
 import os
 import time
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import check_int, fail
+from ._validation import check_bool, check_int, fail, fail_type
+from .errors import DivergenceWarning
 
 __all__ = ["run_seed", "monte_carlo", "MonteCarloResult", "dask_client"]
 
@@ -32,11 +41,27 @@ def run_seed(seed: int, index: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(seed, spawn_key=(index,))
 
 
-def _run_chunk(func, seed, indices, args):
+def _run_chunk(func, seed, indices, args, raise_on_error=True):
+    """[(ok, result or error message)] of the runs `indices`, in order."""
     out = []
     for i in indices:
-        out.append(func(i, run_seed(seed, i), *args))
+        if raise_on_error:
+            out.append((True, func(i, run_seed(seed, i), *args)))
+            continue
+        try:
+            out.append((True, func(i, run_seed(seed, i), *args)))
+        except Exception as exc:  # noqa: BLE001 - recorded in MonteCarloResult.failures
+            out.append((False, f"{type(exc).__name__}: {exc}"))
     return out
+
+
+def _diverged_at(result):
+    """The ``diverged_at`` a run's result reports (attribute or dict key), or None."""
+    if isinstance(result, dict):
+        k = result.get("diverged_at")
+    else:
+        k = getattr(result, "diverged_at", None)
+    return k if isinstance(k, (int, np.integer)) and not isinstance(k, bool) else None
 
 
 @dataclass
@@ -46,19 +71,33 @@ class MonteCarloResult:
     Attributes
     ----------
     results : list
-        ``func``'s return value for each run, ordered by run index.
+        ``func``'s return value for each run, ordered by run index (None for
+        a run that failed).
     seconds : float
         Wall time of the runs (excluding cluster start-up), s.
     backend : str
         ``"serial"`` or the scheduler address.
     nworkers : int
         Workers used (1 when serial).
+    failures : dict
+        {run index: error message} of the runs that raised (or whose Dask
+        task was lost); empty when every run succeeded.
+    diverged_at : dict
+        {run index: sample} of the runs whose result reports a divergence
+        (its ``diverged_at`` is not None).
     """
 
     results: list
     seconds: float
     backend: str
     nworkers: int
+    failures: dict = field(default_factory=dict)
+    diverged_at: dict = field(default_factory=dict)
+
+    @property
+    def succeeded(self) -> list:
+        """Indices of the runs that returned a result, in order."""
+        return [i for i in range(len(self.results)) if i not in self.failures]
 
     @property
     def runs_per_second(self) -> float:
@@ -66,7 +105,8 @@ class MonteCarloResult:
 
 
 def monte_carlo(func, runs: int, *, seed: int = 0, args=(), client=None,
-                chunk_size: int | None = None, progress=None) -> MonteCarloResult:
+                chunk_size: int | None = None, progress=None,
+                raise_on_error: bool = False) -> MonteCarloResult:
     """Map ``func(index, seedseq, *args)`` over ``index = 0..runs-1``.
 
     Parameters
@@ -87,10 +127,16 @@ def monte_carlo(func, runs: int, *, seed: int = 0, args=(), client=None,
         Runs per task (default: about four tasks per worker).
     progress : callable, optional
         ``progress(done, total)`` after each finished chunk.
+    raise_on_error : bool
+        False (default): a run that raises is recorded in ``failures`` (its
+        result None) and the others go on; a `RuntimeWarning` says how many
+        failed. True: the first error propagates (no result).
 
     Returns
     -------
     MonteCarloResult
+        With ``failures`` and ``diverged_at`` (a `DivergenceWarning` lists
+        the runs that diverged).
     """
     own = "monte_carlo"
     if not callable(func):
@@ -98,7 +144,13 @@ def monte_carlo(func, runs: int, *, seed: int = 0, args=(), client=None,
     runs = check_int(own, "runs", runs, minimum=1)
     seed = check_int(own, "seed", seed, minimum=0)
     if not isinstance(args, tuple):
-        raise fail(own, "args", "a tuple", type(args).__name__)
+        raise fail_type(own, "args", "a tuple", type(args).__name__)
+    raise_on_error = check_bool(own, "raise_on_error", raise_on_error)
+    if progress is not None and not callable(progress):
+        raise fail_type(own, "progress", "a callable progress(done, total) or None",
+                        type(progress).__name__)
+    if client is not None and not callable(getattr(client, "submit", None)):
+        raise fail_type(own, "client", "a distributed.Client or None", type(client).__name__)
     nworkers = 1
     if client is not None:
         nworkers = max(1, len(client.scheduler_info().get("workers", {})))
@@ -107,12 +159,20 @@ def monte_carlo(func, runs: int, *, seed: int = 0, args=(), client=None,
     chunk_size = check_int(own, "chunk_size", chunk_size, minimum=1)
     chunks = [list(range(a, min(a + chunk_size, runs))) for a in range(0, runs, chunk_size)]
     results: list = [None] * runs
+    failures: dict = {}
     done = 0
+
+    def store(idx, outcome):
+        for i, (ok, value) in zip(idx, outcome):
+            if ok:
+                results[i] = value
+            else:
+                failures[i] = value
+
     t0 = time.perf_counter()
     if client is None:
         for idx in chunks:
-            for i, r in zip(idx, _run_chunk(func, seed, idx, args)):
-                results[i] = r
+            store(idx, _run_chunk(func, seed, idx, args, raise_on_error))
             done += len(idx)
             if progress is not None:
                 progress(done, runs)
@@ -120,17 +180,38 @@ def monte_carlo(func, runs: int, *, seed: int = 0, args=(), client=None,
     else:
         from distributed import as_completed
         [fut_args] = client.scatter([args], broadcast=True) if args else [()]
-        futures = {client.submit(_run_chunk, func, seed, idx, fut_args, pure=False): idx
-                   for idx in chunks}
+        futures = {client.submit(_run_chunk, func, seed, idx, fut_args, raise_on_error,
+                                 pure=False): idx for idx in chunks}
         for fut in as_completed(list(futures)):
             idx = futures[fut]
-            for i, r in zip(idx, fut.result()):
-                results[i] = r
+            try:
+                outcome = fut.result()
+            except Exception as exc:  # noqa: BLE001 - the task (or its worker) was lost
+                if raise_on_error:
+                    raise
+                outcome = [(False, f"{type(exc).__name__}: {exc} (the task of runs "
+                                   f"{idx[0]}..{idx[-1]} was lost)")] * len(idx)
+            store(idx, outcome)
             done += len(idx)
             if progress is not None:
                 progress(done, runs)
         backend = str(client.scheduler.address)
-    return MonteCarloResult(results, time.perf_counter() - t0, backend, nworkers)
+    seconds = time.perf_counter() - t0
+    failures = dict(sorted(failures.items()))
+    diverged = {i: int(k) for i, r in enumerate(results)
+                if i not in failures and (k := _diverged_at(r)) is not None}
+    if failures:
+        i0 = next(iter(failures))
+        warnings.warn(RuntimeWarning(
+            f"monte_carlo: {len(failures)} of {runs} runs failed and are None in results "
+            f"(run {i0}: {failures[i0]}); see MonteCarloResult.failures."), stacklevel=2)
+    if diverged:
+        shown = ", ".join(f"run {i} at sample {k}" for i, k in list(diverged.items())[:5])
+        warnings.warn(DivergenceWarning(
+            f"monte_carlo: {len(diverged)} of {runs} runs diverged ({shown}"
+            f"{' ...' if len(diverged) > 5 else ''}); see MonteCarloResult.diverged_at."),
+            stacklevel=2)
+    return MonteCarloResult(results, seconds, backend, nworkers, failures, diverged)
 
 
 @contextlib.contextmanager
