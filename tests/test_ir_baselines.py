@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import retrocost as rc
+from retrocost.errors import DivergenceWarning
 from retrocost import systems
 
 
@@ -69,10 +70,12 @@ def test_gdm_diverges_on_the_nmp_seed_plant():
     G = systems.ch2_nmp()
     k = np.arange(200)
     u = np.sin(0.7 * k)
-    with np.errstate(all="ignore"):
+    with pytest.warns(DivergenceWarning, match="diverged at sample"):
         res = rc.GillijnsDeMoorFilter(G, R=1e-6).run(outputs(G, u))
-    e = np.abs(res.u_hat[1:, 0] - u[:-1])
-    assert e[:20].max() < 1e-10 and e[-20:].min() > 1.0
+    k = res.diverged_at                  # the run stops where |estimate| passes the run bound
+    assert k is not None and 100 < k < 200 and np.all(np.isnan(res.u_hat[k:]))
+    e = np.abs(res.u_hat[1:k, 0] - u[:k - 1])
+    assert e[:20].max() < 1e-10 and e[-5:].min() > 1.0
 
 
 # --- a non-square noisy system: unbiasedness and minimum variance ---------------------------

@@ -36,7 +36,11 @@ __all__ = [
     "check_int",
     "check_real",
     "check_lam",
+    "check_k0",
+    "check_choice",
+    "check_indices",
     "check_size",
+    "engine_bytes",
     "check_bool",
     "available_memory",
     "format_bytes",
@@ -253,9 +257,55 @@ def check_real(owner: str, name: str, value, *, low=None, high=None,
     return v
 
 
-def check_lam(owner: str, lam) -> float:
+def check_lam(owner: str, lam, name: str = "lam") -> float:
     """Forgetting factor, in (0, 1]."""
-    return check_real(owner, "lam", lam, low=0.0, high=1.0, low_open=True)
+    return check_real(owner, name, lam, low=0.0, high=1.0, low_open=True)
+
+
+def check_k0(owner: str, k0, name: str = "k0") -> int:
+    """The delay k0 of a regressor's newest tap: 0 (exactly proper) or 1 (strictly proper)."""
+    rule = "0 (exactly proper) or 1 (strictly proper)"
+    if _wrong_kind(k0) is not None or not isinstance(k0, numbers.Real):
+        raise fail_type(owner, name, rule, k0)
+    if k0 not in (0, 1):
+        raise fail(owner, name, rule, k0)
+    return int(k0)
+
+
+def check_choice(owner: str, name: str, value, choices) -> str:
+    """One of the strings `choices` (a non-string is a TypeError)."""
+    rule = "one of " + ", ".join(repr(c) for c in choices)
+    if not isinstance(value, str):
+        raise fail_type(owner, name, rule, value)
+    if value not in choices:
+        raise fail(owner, name, rule, value)
+    return value
+
+
+def check_indices(owner: str, name: str, value, n: int, *, allow_empty: bool = False) -> list:
+    """Distinct integer indices within 0..n-1 (an int or a sequence of ints)."""
+    rule = f"distinct integer indices within 0..{n - 1}"
+    if _wrong_kind(value) is not None:
+        raise fail_type(owner, name, rule, value)
+    items = [value] if isinstance(value, numbers.Integral) else None
+    if items is None:
+        try:
+            items = list(value)
+        except TypeError:
+            raise fail_type(owner, name, rule, value) from None
+    for i in items:
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, numbers.Integral):
+            raise fail_type(owner, name, rule, value)
+    idx = [int(i) for i in items]
+    if (not idx and not allow_empty) or len(set(idx)) != len(idx) or \
+            any(i < 0 or i >= n for i in idx):
+        raise fail(owner, name, rule, value)
+    return idx
+
+
+def engine_bytes(ltheta: int, nf: int = 1, lu: int = 1) -> float:
+    """Bytes the engine's arrays take for ltheta parameters (P, its factor, Rtheta, histories)."""
+    return 8.0 * (5.0 * float(ltheta) ** 2 + 2.0 * nf * lu * ltheta + 10.0 * ltheta)
 
 
 def as_finite_vector(owner: str, name: str, value, size: int) -> np.ndarray:

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._divergence import blank_from, first_divergence, run_bound
-from ._validation import as_real_array, check_int, check_size, fail
+from ._validation import as_real_array, check_int, check_size, fail, fail_type
 from .core import _kernels
 from .core._fastpath import ENGINE_STATE, REGRESSOR_STATE, as_c, engine_kernel_ready
 from .core.lti import as_discrete_ss
@@ -190,7 +190,10 @@ def _plot_batch(t, panels, title, max_runs):
 def _record(owner, record, allowed):
     if record is None:
         return set(allowed)
-    names = [record] if isinstance(record, str) else list(record)
+    try:
+        names = [record] if isinstance(record, str) else list(record)
+    except TypeError:
+        raise fail_type(owner, "record", "names among " + ", ".join(allowed), record) from None
     bad = [n for n in names if n not in allowed]
     if bad:
         raise fail(owner, "record", "names among " + ", ".join(allowed), bad)
@@ -426,6 +429,8 @@ def simulate_batch(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_li
     X0 = _initial_states(owner, "x0", x0, n)
     Bws = None
     W = None
+    if Bw is not None:
+        check_disturbance_matrix(owner, Bw, sss[0].B)
     if w is not None:
         Bws = [s.B for s in sss] if Bw is None else [check_disturbance_matrix(owner, Bw,
                                                                              sss[0].B)]
@@ -673,7 +678,7 @@ def run_batch(estimator, y, w=None, *, nruns=None, workers=None,
     W = None
     if nw:
         if w is None:
-            raise fail(owner, "w", f"given (the models have {nw} known inputs)", None)
+            raise fail_type(owner, "w", f"given (the models have {nw} known inputs)", None)
         W = _stack_signal(owner, "w", w, nsteps, nw, None)
     nruns = _nruns_of(owner, {"estimator": len(members) if ests is not None else None,
                               "y": Y.shape[0], "w": None if W is None else W.shape[0]}, nruns)

@@ -181,9 +181,12 @@ def simulate(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_limits=N
     nsteps = R.shape[0]
     x = np.zeros(n) if x0 is None else as_finite_vector(owner, "x0", x0, n)
     Bw_arr = W = None
-    if w is not None:
+    if Bw is not None or w is not None:
         Bw_arr = check_disturbance_matrix(owner, Bw, ss.B)
+    if w is not None:
         W = as_signal(owner, "w", w, nsteps, Bw_arr.shape[1])
+    else:
+        Bw_arr = None
     V = None if v is None else as_signal(owner, "v", v, nsteps, p)
     limits = check_limits(owner, "u_limits", u_limits, m)
     check_fast(owner, fast)

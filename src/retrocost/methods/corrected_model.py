@@ -164,7 +164,7 @@ class CorrectedModel(StreamingBase):
         m = self._model
         if m.nw:
             if w is None:
-                raise fail(owner, "w", f"given each step (the model has {m.nw} known inputs)",
+                raise fail_type(owner, "w", f"given each step (the model has {m.nw} known inputs)",
                            None)
             return as_finite_vector(owner, "w", w, m.nw)
         if w is not None and np.size(w):
@@ -196,7 +196,7 @@ class CorrectedModel(StreamingBase):
         W = None
         if m.nw:
             if w is None:
-                raise fail(owner, "w", f"given (the model has {m.nw} known inputs)", None)
+                raise fail_type(owner, "w", f"given (the model has {m.nw} known inputs)", None)
             W = as_signal(owner, "w", w, n, m.nw)
         elif w is not None and np.size(w):
             raise fail(owner, "w", "None (the model has no known inputs)", f"shape {np.shape(w)}")

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..._validation import check_real, fail, read_into
+from ..._validation import (as_real_array, check_k0, check_real, fail, read_into)
+from ...errors import DIVERGENCE_BOUND
 from ...core._kernels import rls_rows_update
 from ...core.adaptive_subsystem import AdaptiveSubsystem
 from ...core.pid_regressor import PIDRegressor
@@ -124,6 +125,7 @@ class AdaptivePID(AdaptiveSubsystem):
                  Rsat=0.0, Rtheta=1.0, Rz=1.0, Ru=0.0, lam=1.0, hold=0, theta0=None):
         owner = type(self).__name__
         tf = as_target_filter(Nf, owner)
+        check_k0(owner, k0)
         self.lz = _size(owner, "lz", lz, tf.lz)
         self.lu = _size(owner, "lu", lu, tf.lu)
         self.structure = structure
@@ -171,12 +173,16 @@ class AdaptivePID(AdaptiveSubsystem):
         """
         owner = type(self).__name__
         zin = read_into(owner, "z", z, self._zin)
+        if u_applied is not None:
+            u_applied = read_into(owner, "u_applied", u_applied, self._uin)
+        for name, sig in (("z", zin), ("u_applied", u_applied)):
+            if sig is not None and not np.all(np.abs(sig) <= DIVERGENCE_BOUND):
+                raise fail(owner, name, "finite (no NaN or inf)" if not np.all(np.isfinite(sig))
+                           else f"at most {DIVERGENCE_BOUND:.0e} in magnitude", sig.copy())
         if self._nu > 0.0:
-            zin = zin / (1.0 + self._nu * np.linalg.norm(zin))   # NaN stays NaN: rejected below
+            zin = zin / (1.0 + self._nu * np.linalg.norm(zin))
         if u_applied is None and self._u_lo is not None:
             u_applied = np.clip(self.u, self._u_lo, self._u_hi)
-        elif u_applied is not None:
-            u_applied = read_into(owner, "u_applied", u_applied, self._uin)
         if self._ssat is None:
             super().step(zin, u_applied=u_applied)
         else:
@@ -225,27 +231,19 @@ class AdaptivePID(AdaptiveSubsystem):
 
 def _sat_weight(owner, Rsat, lu):
     """sqrt of the per-channel saturation weights, or None when all are zero."""
+    rule = f"a nonnegative scalar or an array of shape ({lu},)"
+    arr = as_real_array(owner, "Rsat", Rsat, finite=False, rule=rule)
     try:
-        w = np.broadcast_to(np.asarray(Rsat, dtype=float), (lu,)).copy()
-    except (TypeError, ValueError):
-        raise fail(owner, "Rsat", f"a nonnegative scalar or an array of shape ({lu},)",
-                   Rsat) from None
+        w = np.broadcast_to(arr, (lu,)).copy()
+    except ValueError:
+        raise fail(owner, "Rsat", rule, Rsat) from None
     if not np.all(np.isfinite(w)) or np.any(w < 0):
         raise fail(owner, "Rsat", "nonnegative and finite", Rsat)
     return np.sqrt(w) if np.any(w > 0) else None
 
 
 def _bounds(owner, name, value, n):
-    """(low, high) -> two arrays of shape (n,), or (None, None)."""
-    if value is None:
-        return None, None
-    try:
-        lo, hi = value
-        lo = np.broadcast_to(np.asarray(lo, dtype=float), (n,)).copy()
-        hi = np.broadcast_to(np.asarray(hi, dtype=float), (n,)).copy()
-    except (TypeError, ValueError):
-        raise fail(owner, name, f"a pair (low, high) of scalars or arrays of shape ({n},)",
-                   value) from None
-    if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
-        raise fail(owner, name, "(low, high) with low <= high and no NaN", value)
-    return lo, hi
+    """(low, high) -> two arrays of shape (n,), or (None, None) (see `simulate.check_limits`)."""
+    from ...simulate import check_limits
+    lims = check_limits(owner, name, value, n)
+    return (None, None) if lims is None else lims

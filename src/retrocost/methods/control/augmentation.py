@@ -13,11 +13,11 @@ output (the "oscillation penalty" of the chapter X captions, reconstructed).
 from __future__ import annotations
 
 import math
-import numbers
 
 import numpy as np
 
-from ..._validation import check_int, check_real, fail
+from ..._validation import (as_finite_vector, check_bool, check_choice, check_int, check_real,
+                            check_size, fail)
 from ...core.base import StreamingBase
 from ...core.lti import as_discrete_ss, markov_parameters
 from .rcac import RCAC
@@ -89,13 +89,12 @@ class RCACAugmentation(StreamingBase):
         self.closed_loop = closed_loop
         self.nc = check_int(own, "nc", nc, minimum=1)
         self.nf = check_int(own, "nf", nf, minimum=1)
-        if follow not in _FOLLOW:
-            raise fail(own, "follow", f"one of {_FOLLOW}", follow)
-        self.follow = follow
+        self.follow = check_choice(own, "follow", follow, _FOLLOW)
         self.z_scale = check_real(own, "z_scale", z_scale, low=0.0, low_open=True)
         self.y_scale = check_real(own, "y_scale", y_scale, low=0.0, low_open=True)
         self.osc_weight = check_real(own, "osc_weight", osc_weight, low=0.0)
         self.integrator = integrator
+        check_bool(own, "integrator", integrator)
         self.Rtheta = Rtheta
         self.Ru = Ru
         self.lam = lam
@@ -103,6 +102,8 @@ class RCACAugmentation(StreamingBase):
         self.u_limit = None if u_limit is None else check_real(own, "u_limit", u_limit,
                                                                low=0.0, low_open=True)
         ss = as_discrete_ss(closed_loop, own, "closed_loop")
+        check_size(own, "nf", 8.0 * self.nf * (ss.noutputs * ss.ninputs + 4), nf,
+                   what=f"{self.nf} Markov parameters")
         if ss.ninputs != 2 or ss.noutputs < 2:
             raise fail(own, "closed_loop", "a system with inputs [r, u] and >= 2 outputs",
                        f"{ss.ninputs} inputs, {ss.noutputs} outputs")
@@ -191,17 +192,7 @@ class RCACAugmentation(StreamingBase):
 
 
 def _scalar(name, v) -> float:
-    """A finite real number from a scalar or a one-element array."""
-    if isinstance(v, numbers.Real) and not isinstance(v, bool):
-        x = float(v)
-    else:
-        try:
-            a = np.asarray(v, dtype=float)
-        except (TypeError, ValueError):
-            raise fail("RCACAugmentation", name, "a finite real number", v) from None
-        if a.size != 1:
-            raise fail("RCACAugmentation", name, "a finite real number", a)
-        x = float(a.reshape(-1)[0])
-    if not math.isfinite(x):
-        raise fail("RCACAugmentation", name, "a finite real number", v)
-    return x
+    """A finite real number (|x| <= DIVERGENCE_BOUND) from a scalar or a one-element array."""
+    if type(v) is float and math.isfinite(v) and abs(v) <= 1e100:
+        return v
+    return float(as_finite_vector("RCACAugmentation", name, v, 1)[0])

@@ -12,7 +12,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.optimize as sopt
 
-from ..._validation import check_int, check_real, fail, read_into
+from ..._validation import (as_real_array, check_bool, check_choice, check_int, check_real,
+                            check_size, fail, read_into)
+from ...errors import DIVERGENCE_BOUND
 from ...core._kernels import all_finite
 from ...core.base import StreamingBase
 from ...core.lti import as_discrete_ss
@@ -80,7 +82,8 @@ class FixedPID(StreamingBase):
         self.u_limits = u_limits
         K = {}
         for name, value in (("Kp", Kp), ("Ki", Ki), ("Kd", Kd)):
-            arr = np.asarray(value, dtype=float)
+            arr = as_real_array(owner, name, value, finite=False,
+                                rule=f"a finite scalar or an array of shape (lu, {self.lz})")
             if arr.ndim == 0:
                 arr = arr * np.eye(self.lz)
             if arr.ndim != 2 or arr.shape[1] != self.lz or not np.all(np.isfinite(arr)):
@@ -94,8 +97,7 @@ class FixedPID(StreamingBase):
         self._K = np.hstack([K["Kp"], K["Ki"], K["Kd"]])        # (lu, 3 lz)
         self.regressor = PIDRegressor(self.lz, self.lu, terms="pid", k0=1,
                                       derivative_filter=derivative_filter, owner=owner)
-        if not isinstance(anti_windup, (bool, np.bool_)):
-            raise fail(owner, "anti_windup", "True or False", anti_windup)
+        check_bool(owner, "anti_windup", anti_windup)
         self._Ki_pinv = np.linalg.pinv(K["Ki"])
         self.Kt = 1.0 / _tracking_time(owner, tracking_time, K, self.lu)
         self._u_lo, self._u_hi = _bounds(owner, "u_limits", u_limits, self.lu)
@@ -135,6 +137,8 @@ class FixedPID(StreamingBase):
         for name, v in (("z", z), ("u_applied", ua)):
             if not all_finite(v):
                 raise fail(owner, name, "finite (no NaN or inf)", v.copy())
+            if np.max(np.abs(v)) > DIVERGENCE_BOUND:
+                raise fail(owner, name, f"at most {DIVERGENCE_BOUND:.0e} in magnitude", v.copy())
         if self.anti_windup:
             # the excess of step k-1 enters g(k) together with z(k-1) (same timing)
             self.regressor.add_to_integrator(self._Ki_pinv @ (self.Kt * (ua - self.u)))
@@ -146,7 +150,13 @@ class FixedPID(StreamingBase):
 
 def _tracking_time(owner, tracking_time, K, lu):
     if tracking_time is not None:
-        Tt = np.broadcast_to(np.asarray(tracking_time, dtype=float), (lu,)).copy()
+        arr = as_real_array(owner, "tracking_time", tracking_time, finite=False,
+                            rule=f"a positive scalar or an array of shape ({lu},)")
+        try:
+            Tt = np.broadcast_to(arr, (lu,)).copy()
+        except ValueError:
+            raise fail(owner, "tracking_time", f"a positive scalar or an array of shape ({lu},)",
+                       tracking_time) from None
         if not np.all(np.isfinite(Tt)) or np.any(Tt <= 0):
             raise fail(owner, "tracking_time", "positive and finite", tracking_time)
         return Tt
@@ -206,8 +216,10 @@ def pid_step_ise(sys, Kp, Ki, Kd, *, derivative_filter=0.0) -> float:
     """
     ss = as_discrete_ss(sys, "pid_step_ise")
     lz = ss.noutputs
-    return _step_ise(ss.A, ss.B, ss.C, *(_as_gain(K, lz) for K in (Kp, Ki, Kd)),
-                     derivative_filter)
+    a = check_real("pid_step_ise", "derivative_filter", derivative_filter, low=0.0, high=1.0,
+                   high_open=True)
+    return _step_ise(ss.A, ss.B, ss.C, *(_as_gain(K, lz, "pid_step_ise", n) for n, K in
+                                         (("Kp", Kp), ("Ki", Ki), ("Kd", Kd))), a)
 
 
 def _step_ise(A, B, C, Kp, Ki, Kd, derivative_filter):
@@ -235,8 +247,9 @@ def _step_ise(A, B, C, Kp, Ki, Kd, derivative_filter):
     return np.inf
 
 
-def _as_gain(K, lz):
-    return np.asarray(K, dtype=float) * (np.eye(lz) if np.ndim(K) == 0 else 1.0)
+def _as_gain(K, lz, owner="pid_step_ise", name="K"):
+    arr = as_real_array(owner, name, K, rule=f"a finite scalar or an array of shape (lu, {lz})")
+    return arr * (np.eye(lz) if arr.ndim == 0 else 1.0)
 
 
 def pid_max_sensitivity(sys, Kp, Ki, Kd, *, derivative_filter=0.0, nw=512) -> float:
@@ -247,9 +260,16 @@ def pid_max_sensitivity(sys, Kp, Ki, Kd, *, derivative_filter=0.0, nw=512) -> fl
     `FixedPID` (u = C z, z = y - r, so z = -(I - G C)^-1 r). Evaluated on `nw`
     frequencies in (0, pi].
     """
-    ss = as_discrete_ss(sys, "pid_max_sensitivity")
+    owner = "pid_max_sensitivity"
+    ss = as_discrete_ss(sys, owner)
     lz = ss.noutputs
-    return _Sensitivity(ss, nw)(*(_as_gain(K, lz) for K in (Kp, Ki, Kd)), derivative_filter)
+    a = check_real(owner, "derivative_filter", derivative_filter, low=0.0, high=1.0,
+                   high_open=True)
+    nw = check_int(owner, "nw", nw, minimum=1)
+    check_size(owner, "nw", 16.0 * nw * (ss.nstates + lz) ** 2, nw,
+               what=f"the responses at {nw} frequencies")
+    return _Sensitivity(ss, nw)(*(_as_gain(K, lz, owner, n) for n, K in
+                                  (("Kp", Kp), ("Ki", Ki), ("Kd", Kd))), a)
 
 
 class _Sensitivity:
@@ -318,8 +338,7 @@ def tune_pid_ise(sys, *, derivative_filter=0.0, structure="diagonal", max_sensit
     if max_sensitivity is not None:
         check_real(owner, "max_sensitivity", max_sensitivity, low=1.0, low_open=True)
     lz, lu = ss.noutputs, ss.ninputs
-    if structure not in ("diagonal", "full"):
-        raise fail(owner, "structure", '"diagonal" or "full"', structure)
+    check_choice(owner, "structure", structure, ("diagonal", "full"))
     if structure == "diagonal" and lz != lu:
         raise fail(owner, "structure", '"full" for a non-square plant', structure)
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..._validation import check_int, fail
+from ..._validation import check_bool, check_int, check_k0, check_size, engine_bytes, fail
 from ...core.adaptive_subsystem import AdaptiveSubsystem
 from ...core.regressors import DenseRegressor
 from ...core.target_filter import as_target_filter
@@ -77,10 +77,21 @@ class RCAC(AdaptiveSubsystem):
         self.ly = self.lz if ly is None else check_int(owner, "ly", ly, minimum=1)
         self.k0 = k0
         self.integrator = integrator
+        check_k0(owner, k0)
+        integ = check_bool(owner, "integrator", integrator)
+        check_rcac_size(owner, self.nc, self.lu, self.ly, self.lz, integ, tf.nf)
         regressor = DenseRegressor(self.nc, self.lu, self.ly, self.lz, k0, integrator,
                                    owner=owner)
         super().__init__(regressor, Nf, Rtheta=Rtheta, Rz=Rz, Ru=Ru, lam=lam,
                          hold=hold, theta0=theta0, forgetting=forgetting, trace_max=trace_max)
+
+
+def check_rcac_size(owner, nc, lu, ly, lz, integrator, nf=1) -> None:
+    """Refuse (before allocating) a dense regressor whose engine would not fit in memory."""
+    ltheta = lu * (nc * (lu + ly) + (lz if integrator else 0))
+    name, got = ("ly", ly) if ly > max(nc, lu, lz) else ("nc", nc)
+    check_size(owner, name, engine_bytes(ltheta, nf, lu) + 8.0 * nc * (lu + ly), got,
+               what=f"P and the histories for ltheta = {ltheta} parameters")
 
 
 def _size(owner, name, given, from_Nf):

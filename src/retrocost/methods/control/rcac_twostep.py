@@ -7,10 +7,15 @@ from collections import deque
 import numpy as np
 import scipy.linalg as sla
 
-from ..._validation import as_finite_vector, as_weight, check_int, check_lam, check_real, fail
+from ..._divergence import divergence_error, is_diverged
+from ..._validation import (as_finite_vector, as_weight, check_bool, check_choice, check_int,
+                            check_k0, check_lam, check_real, check_real_kind, check_size, fail,
+                            fail_type)
 from ...core._kernels import all_finite, rls_rows_update
 from ...core.base import StepSignals, StreamingBase
 from ...core.regressors import DenseRegressor
+from ...errors import DIVERGENCE_BOUND
+from .rcac import check_rcac_size
 
 __all__ = ["TwoStepRCAC"]
 
@@ -78,13 +83,9 @@ class TwoStepRCAC(StepSignals, StreamingBase):
         self.Hbar = Hbar
         self.delays = delays
         self.eta0 = check_real(owner, "eta0", eta0, low=0.0)
-        if fit not in ("rls", "batch"):
-            raise fail(owner, "fit", "'rls' or 'batch'", fit)
-        self.fit = fit
+        self.fit = check_choice(owner, "fit", fit, ("rls", "batch"))
         self.fit_delays = fit_delays
-        if stack not in ("controls", "performance"):
-            raise fail(owner, "stack", "'controls' or 'performance'", stack)
-        self.stack = stack
+        self.stack = check_choice(owner, "stack", stack, ("controls", "performance"))
         self.window = check_int(owner, "window", window, minimum=1)
         self.Rtheta = Rtheta
         self.lam = lam
@@ -92,6 +93,10 @@ class TwoStepRCAC(StepSignals, StreamingBase):
         self.theta0 = theta0
         self.k0 = k0
         self.integrator = integrator
+        check_k0(owner, k0)
+        integ = check_bool(owner, "integrator", integrator)
+        if lu is not None:
+            check_int(owner, "lu", lu, minimum=1)
 
         blocks = _as_blocks(owner, Hbar, lu)
         s, lz, lu_ = blocks.shape
@@ -100,12 +105,19 @@ class TwoStepRCAC(StepSignals, StreamingBase):
         if delays is None:
             d = list(range(s, 0, -1))
         else:
+            check_real_kind(owner, "delays", delays, "integers >= 1")
             arr = np.atleast_1d(np.asarray(delays))
-            if arr.dtype.kind not in "iu":
-                raise fail(owner, "delays", "integers >= 1", delays)
+            if arr.dtype.kind not in "iu" or arr.ndim != 1:
+                raise fail_type(owner, "delays", "integers >= 1", delays)
             d = [int(x) for x in arr]
             if len(d) != s or len(set(d)) != s or min(d) < 1:
                 raise fail(owner, "delays", f"{s} distinct integers >= 1 (one per block)", delays)
+        lz_, lu_b = blocks.shape[1:]
+        ly_ = lz_ if ly is None else check_int(owner, "ly", ly, minimum=1)
+        check_rcac_size(owner, self.nc, lu_b, ly_, lz_, integ)
+        ltheta_ = lu_b * (self.nc * (lu_b + ly_) + (lz_ if integ else 0))
+        check_size(owner, "delays", 8.0 * max(d) * (lu_b * ltheta_ + lu_b + lz_), delays,
+                   what=f"the histories of {max(d)} past steps")
         self._delays = np.asarray(d, dtype=int)
         if isinstance(fit_delays, str):
             if fit_delays == "all":
@@ -115,7 +127,12 @@ class TwoStepRCAC(StepSignals, StreamingBase):
             else:
                 raise fail(owner, "fit_delays", "'all', 'newest' or a list of delays", fit_delays)
         else:
-            fd = [int(x) for x in np.atleast_1d(fit_delays)]
+            check_real_kind(owner, "fit_delays", fit_delays, "'all', 'newest' or a list of delays")
+            fda = np.atleast_1d(np.asarray(fit_delays))
+            if fda.dtype.kind not in "iu" or fda.ndim != 1:
+                raise fail_type(owner, "fit_delays", f"'all', 'newest' or a nonempty subset of "
+                                f"delays {d}", fit_delays)
+            fd = [int(x) for x in fda]
             if not fd or not set(fd) <= set(d):
                 raise fail(owner, "fit_delays", f"a nonempty subset of delays {d}", fit_delays)
         if stack == "performance":
@@ -166,66 +183,102 @@ class TwoStepRCAC(StepSignals, StreamingBase):
     def step(self, z, y=None, u_applied=None) -> np.ndarray:
         """Advance one sample: optimize past controls with z(k), refit theta, return u(k).
 
-        Parameters and return value as in `RCAC.step`.
+        Parameters and return value as in `RCAC.step`. Bad input (wrong shape,
+        kind, NaN, inf, or beyond `DIVERGENCE_BOUND`) raises before any change;
+        so does a step whose own numbers fail (`DivergenceError`): the new
+        state is computed aside and committed only when it is finite.
         """
+        owner = type(self).__name__
         z, y, ua = self._read_signals(z, y, u_applied)
         if not (all_finite(z) and all_finite(y) and all_finite(ua)):
             raise self._not_finite(z, y, ua)
-        # shift histories: row j holds time k-1-j
-        self._Phi_past[1:] = self._Phi_past[:-1]
-        self._Phi_past[0] = self.Phi
-        self._u_past[1:] = self._u_past[:-1]
-        self._u_past[0] = ua
-        self._z_past[1:] = self._z_past[:-1]
-        self._z_past[0] = z
+        for name, sig in (("z", z), ("y", y), ("u_applied", ua)):
+            if np.max(np.abs(sig)) > DIVERGENCE_BOUND:
+                raise fail(owner, name, f"at most {DIVERGENCE_BOUND:.0e} in magnitude",
+                           sig.copy())
+        z, y, ua = z.copy(), y.copy(), ua.copy()
+        # shifted histories, computed aside: row j holds time k-1-j
+        Phi_past = np.concatenate([self.Phi[None], self._Phi_past[:-1]])
+        u_past = np.concatenate([ua[None], self._u_past[:-1]])
+        z_past = np.concatenate([z[None], self._z_past[:-1]])
         rows = self._delays - 1
-        self.eta = self.eta0 * float(z @ z)
+        eta = self.eta0 * float(z @ z)
         H = self._Hbar
         if self.stack == "controls":
             # Step 1: Uhat* = argmin |z - Hbar (U - Uhat)|^2 + eta |Uhat|^2
-            U = self._u_past[rows].reshape(-1)               # [u(k-i_1); ...]
+            U = u_past[rows].reshape(-1)                     # [u(k-i_1); ...]
             Z = z
         else:
             # Step 1: uhat*(k-d) = argmin |Z - Hbar (u(k-d) - uhat)|^2 + eta |uhat|^2,
             # Z = [z(k-d+i_1); ...], d = max delay
             dmax = int(self._delays.max())
-            U = self._u_past[dmax - 1]
-            Z = self._z_past[dmax - self._delays].reshape(-1)
+            U = u_past[dmax - 1]
+            Z = z_past[dmax - self._delays].reshape(-1)
         n = H.shape[1]
-        A = np.vstack([H, np.sqrt(self.eta) * np.eye(n)])
+        A = np.vstack([H, np.sqrt(eta) * np.eye(n)])
         b = np.concatenate([H @ U - Z, np.zeros(n)])
-        Uhat = np.linalg.lstsq(A, b, rcond=None)[0]
+        with np.errstate(over="ignore", invalid="ignore"):
+            try:
+                sol = np.linalg.lstsq(A, b, rcond=None)[0]
+            except np.linalg.LinAlgError:
+                sol = np.full(n, np.nan)
+        if is_diverged(sol):
+            raise divergence_error(owner, "the optimized past controls Uhat", self.k)
         if self.stack == "controls":
-            self.Uhat = Uhat.reshape(self.s, self.lu)
+            Uhat = sol.reshape(self.s, self.lu)
         else:
-            self.Uhat = np.zeros((self.s, self.lu))
-            self.Uhat[self._fit_idx[0]] = Uhat
+            Uhat = np.zeros((self.s, self.lu))
+            Uhat[self._fit_idx[0]] = sol
         # Step 2: fit theta so that Phi(k - i_j) theta = uhat_j
-        X = np.vstack([self._Phi_past[rows[j]] for j in self._fit_idx])
-        t = np.concatenate([self.Uhat[j] for j in self._fit_idx])
+        X = np.vstack([Phi_past[rows[j]] for j in self._fit_idx])
+        t = np.concatenate([Uhat[j] for j in self._fit_idx])
+        theta, P, window = self.theta, self.P, self._window_rows
         if self.k >= self.hold:
             if self.fit == "rls":
-                rls_rows_update(self.theta, self.P, X, t, self._lam)
+                theta, P = self.theta.copy(), self.P.copy()
+                with np.errstate(over="ignore", invalid="ignore"):
+                    rls_rows_update(theta, P, X, t, self._lam)
             else:
-                self._window_rows.extend(zip(X, t))
-                self.theta = self._window_solve()
+                window = deque(self._window_rows, maxlen=self._window_rows.maxlen)
+                window.extend(zip(X, t))
+                theta = self._window_solve(window)
+        if is_diverged(theta) or is_diverged(P):
+            raise divergence_error(owner, "theta or P", self.k)
+        saved = self.regressor.get_state()
         phi = self.regressor.advance(self.u, y, z)
-        self.Phi = self.regressor.Phi_of(phi)
-        self.u = self.Phi @ self.theta
+        Phi = self.regressor.Phi_of(phi)
+        with np.errstate(over="ignore", invalid="ignore"):
+            u = Phi @ theta
+        if is_diverged(u):
+            self.regressor.set_state(saved)
+            raise divergence_error(owner, "the output u", self.k)
+        # commit
+        self._Phi_past, self._u_past, self._z_past = Phi_past, u_past, z_past
+        self.eta, self.Uhat = eta, Uhat
+        self.theta, self.P, self._window_rows = theta, P, window
+        self.Phi, self.u = Phi, u
         self.k += 1
         return self.u.copy()
 
-    def _window_solve(self) -> np.ndarray:
-        """argmin sum_window |x' theta - t|^2 + (theta - theta0)' Rtheta (theta - theta0)."""
-        Xw = np.array([r[0] for r in self._window_rows])
-        tw = np.array([r[1] for r in self._window_rows])
+    def _window_solve(self, window) -> np.ndarray:
+        """argmin sum_window |x' theta - t|^2 + (theta - theta0)' Rtheta (theta - theta0).
+
+        Returns NaNs if the solve fails (the caller reports the divergence).
+        """
+        Xw = np.array([r[0] for r in window])
+        tw = np.array([r[1] for r in window])
         R = self._Rtheta_factor
         A = np.vstack([Xw, R])
         b = np.concatenate([tw, R @ self._theta0])
-        return np.linalg.lstsq(A, b, rcond=None)[0]
+        with np.errstate(over="ignore", invalid="ignore"):
+            try:
+                return np.linalg.lstsq(A, b, rcond=None)[0]
+            except np.linalg.LinAlgError:
+                return np.full(self.ltheta, np.nan)
 
 
 def _as_blocks(owner, Hbar, lu):
+    check_real_kind(owner, "Hbar", Hbar, "an array of Markov-parameter blocks")
     try:
         H = np.asarray(Hbar, dtype=float)
     except (TypeError, ValueError):

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..._validation import as_finite_vector, check_int, fail
+from ..._validation import as_finite_vector, check_bool, check_int, check_size, fail
 from ...core.base import StreamingBase
 from ...core.model_copy import NonlinearModelCopy, as_model_copy
 from ...plotting import new_figure, plot_signals
@@ -119,11 +119,16 @@ class AdaptiveStateEstimator(CorrectedModelView, StreamingBase):
         self.v_limits = v_limits
         copy_ = as_model_copy(model, owner)
         check_int(owner, "nc", nc, minimum=1)
+        check_bool(owner, "integrator", integrator)
+        at = (None if linearize_at is None
+              else as_finite_vector(owner, "linearize_at", linearize_at, copy_.nx))
+        from ..control.rcac import check_rcac_size
+        check_rcac_size(owner, nc, copy_.nv, copy_.ny, copy_.ny, bool(integrator))
         if Nf is None:
             n = check_int(owner, "nf", nf, minimum=1)
+            check_size(owner, "nf", 8.0 * n * (copy_.ny * copy_.nv + copy_.nx), nf,
+                       what=f"{n} Markov parameters")
             if isinstance(copy_, NonlinearModelCopy):
-                at = (None if linearize_at is None
-                      else as_finite_vector(owner, "linearize_at", linearize_at, copy_.nx))
                 Nf_used = copy_.markov_parameters(n, x=at)
             else:
                 Nf_used = copy_.markov_parameters(n)

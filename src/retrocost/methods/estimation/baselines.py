@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..._validation import as_finite_vector, as_weight, fail
+from ..._divergence import blank_from, run_bound, warn_diverged
+from ..._validation import as_finite_vector, as_weight, check_bool, fail
 from ...core.base import StreamingBase
 from ...core.lti import as_discrete_ss, markov_parameters
 from .input_reconstruction import InputReconstructionResult, _as_record
@@ -247,14 +248,32 @@ class GillijnsDeMoorFilter(StreamingBase):
 
 
 def _run(est, y, reset) -> InputReconstructionResult:
-    Y = _as_record(type(est).__name__, "y", y, est.ny)
+    """Step `est` through a record; stops where the estimate or state diverges.
+
+    The Gillijns-De Moor filter of a nonminimum-phase model diverges by
+    design; its run then reports ``diverged_at`` (NaN rows from there on).
+    """
+    owner = type(est).__name__
+    Y = _as_record(owner, "y", y, est.ny)
+    reset = check_bool(owner, "reset", reset)
     if reset:
         est.reset()
     n = Y.shape[0]
     res = InputReconstructionResult(np.arange(n, dtype=float), Y.copy(),
                                     np.zeros((n, est.nu)), est.delay,
                                     xhat=np.zeros((n, est.nx)))
-    for k in range(n):
-        res.u_hat[k] = est.step(Y[k])
-        res.xhat[k] = est.xhat
+    bound = run_bound(Y, est.xhat)
+    diverged = None
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(n):
+            res.u_hat[k] = est.step(Y[k])
+            res.xhat[k] = est.xhat
+            if not (np.all(np.abs(res.u_hat[k]) <= bound)
+                    and np.all(np.abs(res.xhat[k]) <= bound)):
+                diverged = k
+                break
+    blank_from(diverged, res.u_hat, res.xhat)
+    res.diverged_at = diverged
+    if diverged is not None:
+        warn_diverged(owner, diverged, bound, "the input or state estimate")
     return res

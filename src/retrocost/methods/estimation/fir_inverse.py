@@ -13,7 +13,8 @@ import numbers
 
 import numpy as np
 
-from ..._validation import check_int, fail
+from ..._validation import (as_real_array, check_choice, check_int, check_real_kind, check_size,
+                            fail)
 from ...core.lti import as_discrete_ss
 from ...core.target_filter import TargetFilter
 
@@ -147,7 +148,7 @@ class FIRPartialInverse:
         u_hat : ndarray, shape (nsteps, m)
             Row k estimates u(k - delay).
         """
-        Y = np.asarray(y, dtype=float)
+        Y = as_real_array("FIRPartialInverse", "y", y, finite=False)
         if Y.ndim == 1 and self.p == 1:
             Y = Y[:, None]
         if Y.ndim != 2 or Y.shape[1] != self.p:
@@ -228,9 +229,11 @@ def fir_partial_inverse(sys, order, omegas, delay=0, *, solver: str = "lstsq") -
     ss = as_discrete_ss(sys, _OWNER)
     order = check_int(_OWNER, "order", order, minimum=1)
     delay = check_int(_OWNER, "delay", delay, minimum=0)
-    if solver not in ("lstsq", "normal"):
-        raise fail(_OWNER, "solver", '"lstsq" or "normal"', solver)
+    check_choice(_OWNER, "solver", solver, ("lstsq", "normal"))
     w = _check_omegas(omegas)
+    check_size(_OWNER, "order", 8.0 * 4 * order * ss.noutputs * w.size * ss.noutputs * 2
+               + 8.0 * order * ss.ninputs * ss.noutputs, order,
+               what=f"the least-squares matrices of {order} taps")
     T = np.exp(-1j * w * delay)[:, None, None] * pseudo_inverse_response(ss, w, owner=_OWNER)
     m, p = T.shape[1:]
     Phi, Psi = _seed_matrices(T, w, order)
@@ -254,6 +257,7 @@ def _check_omegas(omegas) -> np.ndarray:
     rule = "a nonempty array of frequencies in (0, pi] rad/sample"
     if isinstance(omegas, numbers.Real) and not isinstance(omegas, bool):
         omegas = [omegas]
+    check_real_kind(_OWNER, "omegas", omegas, rule)
     try:
         w = np.asarray(omegas, dtype=float)
     except (TypeError, ValueError):

@@ -15,7 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..._validation import as_finite_vector, check_int, check_real, fail
+from ..._divergence import blank_from, run_bound, warn_diverged
+from ..._validation import (as_finite_vector, as_real_array, check_bool, check_choice,
+                            check_int, check_real, check_size, fail, fail_type)
+from ...errors import DIVERGENCE_BOUND, DivergenceError
 from ...core.base import StreamingBase
 from ...core.model_copy import LinearModelCopy, as_model_copy
 from ...core.target_filter import as_target_filter
@@ -135,9 +138,9 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
         self._model = mc
         check_int(owner, "nc", self.nc, minimum=1)
         self._delay = check_int(owner, "delay", self.delay, minimum=0)
-        if self.regress_on not in _REGRESSORS:
-            raise fail(owner, "regress_on", '"z" (seed eq. 2.17) or "y" (measurement preview)',
-                       self.regress_on)
+        check_size(owner, "delay", 8.0 * self._delay * (mc.ny + mc.nw), self.delay,
+                   what=f"the delay line of {self._delay} samples")
+        check_choice(owner, "regress_on", self.regress_on, _REGRESSORS)
         x0 = None if self.x0 is None else as_finite_vector(owner, "x0", self.x0, mc.nx)
         if self.Nf is not None:
             if self.nf is not None:
@@ -152,12 +155,16 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
                 nf = relative_degree(mc, x0=x0, owner=owner)
             else:
                 nf = check_int(owner, "nf", self.nf, minimum=1)
+                check_size(owner, "nf", 8.0 * nf * (mc.ny * mc.nv + mc.nx), self.nf,
+                           what=f"{nf} Markov parameters")
             Nf = _markov(mc, nf, x0)
             if not np.any(Nf):
                 raise fail(owner, "nf", "large enough to reach a nonzero Markov parameter",
                            self.nf)
         self.Nf_used = np.array(Nf, dtype=float)
         self._k0 = 1 if self.regress_on == "z" else 0
+        from ..control.rcac import check_rcac_size
+        check_rcac_size(owner, self.nc, mc.nv, mc.ny, mc.ny, False, self.Nf_used.shape[0])
         subsystem = RCAC(self.nc, self.Nf_used, ly=mc.ny, k0=self._k0, Rtheta=self.Rtheta,
                          Rz=self.Rz, Ru=self.Ru, lam=self.lam, hold=self.hold,
                          theta0=self.theta0)
@@ -192,9 +199,11 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
         y = as_finite_vector(owner, "y", y, self.ny)
         if self.nw:
             if w is None:
-                raise fail(owner, "w", f"given each step (the model has {self.nw} known inputs)",
+                raise fail_type(owner, "w", f"given each step (the model has {self.nw} known inputs)",
                            None)
             w = as_finite_vector(owner, "w", w, self.nw)
+        elif w is not None and np.size(w):
+            raise fail(owner, "w", "None (the model has no known inputs)", w)
         l = self._delay
         if l:
             y_l, w_l = self._y_hist[l - 1].copy(), (self._w_hist[l - 1].copy() if self.nw
@@ -227,20 +236,48 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
         -------
         res : InputReconstructionResult
             ``res.u_hat[k]`` estimates u(k - delay); ``res.xhat[k]`` is the model
-            state before step k, an estimate of x(k - delay).
+            state before step k, an estimate of x(k - delay). Records are checked
+            before anything changes; a run that diverges stops there
+            (``res.diverged_at``, NaN rows after it, a `DivergenceWarning`).
         """
-        Y = _as_record(type(self).__name__, "y", y, self.ny)
-        W = None if w is None else _as_record(type(self).__name__, "w", w, self.nw)
+        owner = type(self).__name__
+        Y = _as_record(owner, "y", y, self.ny)
+        W = None
+        if self.nw:
+            if w is None:
+                raise fail_type(owner, "w", f"given (the model has {self.nw} known inputs)", None)
+            W = _as_record(owner, "w", w, self.nw)
+            if W.shape[0] != Y.shape[0]:
+                raise fail(owner, "w", f"as long as y ({Y.shape[0]} samples)",
+                           f"shape {W.shape}")
+        elif w is not None and np.size(w):
+            raise fail(owner, "w", "None (the model has no known inputs)", f"shape {np.shape(w)}")
+        reset = check_bool(owner, "reset", reset)
         if reset:
             self.reset()
+        bound = run_bound(Y, W, self.xhat)
         n = Y.shape[0]
         res = InputReconstructionResult.empty(n, self.ny, self.nu, self.nx,
                                               self.subsystem.ltheta, self._delay)
-        for k in range(n):
-            res.xhat[k] = self.xhat
-            res.u_hat[k] = self.step(Y[k], None if W is None else W[k])
-            res.z[k], res.yhat[k], res.theta[k] = self.z, self.yhat, self.theta
         res.y[:] = Y
+        diverged = None
+        for k in range(n):
+            xk = self.xhat.copy()
+            try:
+                res.u_hat[k] = self.step(Y[k], None if W is None else W[k])
+            except DivergenceError:
+                diverged = k
+                break
+            res.xhat[k] = xk
+            res.z[k], res.yhat[k], res.theta[k] = self.z, self.yhat, self.theta
+            if any(not np.all(np.abs(a[k]) <= bound)
+                   for a in (res.u_hat, res.xhat, res.yhat, res.theta)):
+                diverged = k
+                break
+        blank_from(diverged, res.u_hat, res.z, res.yhat, res.xhat, res.theta)
+        res.diverged_at = diverged
+        if diverged is not None:
+            warn_diverged(owner, diverged, bound, "the estimate, the model copy or theta")
         return res
 
 
@@ -275,13 +312,17 @@ def _markov(mc, n, x0):
 
 
 def _as_record(owner, name, value, width) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    """A record as (nsteps >= 1, width): real, finite, |x| <= DIVERGENCE_BOUND."""
+    rule = f"a real array of shape (nsteps, {width})" + (" or (nsteps,)" if width == 1 else "")
+    arr = as_real_array(owner, name, value, finite=False, rule=rule)
     if arr.ndim == 1 and width == 1:
         arr = arr[:, None]
-    if arr.ndim != 2 or arr.shape[1] != width:
-        raise fail(owner, name, f"an array of shape (nsteps, {width})", f"shape {arr.shape}")
+    if arr.ndim != 2 or arr.shape[1] != width or arr.shape[0] == 0:
+        raise fail(owner, name, rule + ", at least one sample", f"shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise fail(owner, name, "finite (no NaN or inf)", arr)
+    if np.max(np.abs(arr)) > DIVERGENCE_BOUND:
+        raise fail(owner, name, f"at most {DIVERGENCE_BOUND:.0e} in magnitude", arr)
     return arr
 
 
@@ -305,6 +346,10 @@ class InputReconstructionResult:
     xhat : ndarray (nsteps, nx) or None
         State estimate held at sample k (see the producing class for its time).
     theta : ndarray (nsteps, ltheta) or None
+    diverged_at : int or None
+        First sample at which the estimate, the state or theta became
+        non-finite or exceeded the run's bound (`retrocost._divergence.run_bound`);
+        None if the run did not diverge. Rows from there on are NaN.
     """
 
     time: np.ndarray
@@ -315,6 +360,7 @@ class InputReconstructionResult:
     yhat: np.ndarray | None = None
     xhat: np.ndarray | None = None
     theta: np.ndarray | None = None
+    diverged_at: int | None = None
 
     @classmethod
     def empty(cls, n, ny, nu, nx, ltheta, delay):
@@ -408,8 +454,8 @@ def recon_rel_error_tail(u_hat, u, *, delay: int = 0, fraction: float = 0.2) -> 
     owner = "recon_rel_error_tail"
     delay = check_int(owner, "delay", delay, minimum=0)
     fraction = check_real(owner, "fraction", fraction, low=0.0, high=1.0, low_open=True)
-    Uh = np.asarray(u_hat, dtype=float)
-    U = np.asarray(u, dtype=float)
+    Uh = as_real_array(owner, "u_hat", u_hat, finite=False)
+    U = as_real_array(owner, "u", u, finite=False)
     Uh = Uh[:, None] if Uh.ndim == 1 else Uh
     U = U[:, None] if U.ndim == 1 else U
     if Uh.shape != U.shape or Uh.ndim != 2:

@@ -24,7 +24,7 @@ import numpy as np
 import scipy.optimize as spo
 import scipy.signal as sps
 
-from ..._validation import check_int, fail
+from ..._validation import as_real_array, check_int, fail
 from .static_map import StaticMap, hat_basis, pwl_eval
 
 __all__ = ["bai_hammerstein", "pem_wiener", "BlockModel"]
@@ -63,7 +63,13 @@ def _segments(owner, segments):
     for i, seg in enumerate(segments):
         if seg is None:
             continue
-        u, y = (np.asarray(s, dtype=float).reshape(-1) for s in seg)
+        try:
+            pair = tuple(seg)
+        except TypeError:
+            pair = ()
+        if len(pair) != 2:
+            raise fail(owner, "segments", "pairs (u, y) of equal length", f"segment {i}")
+        u, y = (as_real_array(owner, "segments", s, finite=False).reshape(-1) for s in pair)
         if u.shape != y.shape or u.size < 2:
             raise fail(owner, "segments", "pairs (u, y) of equal length", f"segment {i}")
         if not (np.all(np.isfinite(u)) and np.all(np.isfinite(y))):

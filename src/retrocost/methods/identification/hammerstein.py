@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
-from ..._validation import check_int, fail
+from ..._validation import as_real_array, check_int, fail
 from ...core.lti import as_discrete_ss
 from ...plotting import new_figure, plot_signals
 from ..control.rcac import RCAC
@@ -336,12 +336,7 @@ def _period(owner, period):
 
 
 def _record(owner, name, x, n=None):
-    if x is None:
-        raise fail(owner, name, "an array of shape (nsteps,)", None)
-    try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        raise fail(owner, name, "a real array of shape (nsteps,)", x) from None
+    arr = as_real_array(owner, name, x, finite=False, rule="a real array of shape (nsteps,)")
     if arr.ndim == 2 and 1 in arr.shape:
         arr = arr.reshape(-1)
     if arr.ndim != 1 or arr.size < 2:

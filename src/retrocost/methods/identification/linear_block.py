@@ -31,7 +31,8 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
-from ..._validation import as_finite_vector, check_int, check_real, fail
+from ..._validation import as_finite_vector, check_int, check_real, fail, fail_type
+from ...simulate import as_signal
 from ...core.base import StreamingBase
 from ...core.model_copy import NonlinearModelCopy
 from ...plotting import new_figure, plot_signals, rms_tail
@@ -106,9 +107,11 @@ class LinearBlockRCO(StreamingBase):
         self.lam = lam
         self.v_limits = v_limits
         self._nc = check_int(owner, "nc", nc, minimum=1)
+        from ..control.rcac import check_rcac_size
+        check_rcac_size(owner, self._nc, 1, 1, 1, False)
         if static_map is not None and not callable(static_map):
-            raise fail(owner, "static_map", "a callable map (e.g. a StaticMap) or None",
-                       static_map)
+            raise fail_type(owner, "static_map", "a callable map (e.g. a StaticMap) or None",
+                            static_map)
         if gain is None:
             g = static_map.secant_slope() if hasattr(static_map, "secant_slope") else 1.0
         else:
@@ -164,16 +167,12 @@ class LinearBlockRCO(StreamingBase):
     def run(self, u, y, *, reset: bool = True) -> "LinearBlockResult":
         """Whole records u, y (nsteps,); returns a `LinearBlockResult`."""
         owner = type(self).__name__
-        u = np.asarray(u, dtype=float).reshape(-1)
-        y = np.asarray(y, dtype=float).reshape(-1)
-        if u.shape != y.shape:
-            raise fail(owner, "y", f"as long as u ({u.size} samples)", f"shape {y.shape}")
-        for name, s in (("u", u), ("y", y)):
-            if not np.all(np.isfinite(s)):
-                raise fail(owner, name, "finite (no NaN or inf)", s)
+        u = as_signal(owner, "u", u, None, 1)[:, 0]
+        y = as_signal(owner, "y", y, u.size, 1)[:, 0]
         res = self.model.run(y[:, None], regressor_y=u[:, None], reset=reset)
         return LinearBlockResult(time=res.time, u=u, y=y, yhat=res.yhat[:, 0], z=res.z[:, 0],
-                                 vhat=res.v[:, 0], theta=res.theta, nc=self._nc)
+                                 vhat=res.v[:, 0], theta=res.theta, nc=self._nc,
+                                 diverged_at=res.diverged_at)
 
     def coefficients(self, theta=None):
         """(b, a) of Lhat in powers of q^-1 (``scipy.signal.lfilter`` form)."""
@@ -237,6 +236,8 @@ class LinearBlockResult:
     theta : ndarray (nsteps, 2 nc)
         Parameters after each step.
     nc : int
+    diverged_at : int or None
+        As `CorrectedModelResult.diverged_at` (rows from there on are NaN).
     """
 
     time: np.ndarray
@@ -247,6 +248,7 @@ class LinearBlockResult:
     vhat: np.ndarray
     theta: np.ndarray
     nc: int
+    diverged_at: int | None = None
 
     def coefficients(self, k: int = -1):
         """(b, a) of Lhat after step k (default: the last), powers of q^-1."""

@@ -33,7 +33,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ..._validation import as_weight, check_int, check_lam, fail
+from ..._divergence import blank_from, run_bound, warn_diverged
+from ..._validation import (as_finite_vector, as_weight, check_bool, check_choice,
+                            check_indices, check_int, check_lam, check_size, fail, fail_type)
+from ...errors import DivergenceError
+from ...simulate import as_signal, check_limits
 from ...core._kernels import rls_rows_update
 from ...core.adaptive_subsystem import AdaptiveSubsystem
 from ...core.base import StreamingBase
@@ -183,8 +187,7 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         self.theta_limits = theta_limits
         self.v_limits = v_limits
         self.x0 = x0
-        if structure not in STRUCTURES:
-            raise fail(owner, "structure", "'iir', 'fir', 'gain' or 'parameter'", structure)
+        check_choice(owner, "structure", structure, STRUCTURES)
         if structure == "parameter":
             self._setup_parameter(owner)
         else:
@@ -210,6 +213,10 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         self._mc = mc
         self._init_loop(owner, regressor, None)
         self.ntheta = mc.nv
+        # the fit settings are not used by this structure, but must still be valid
+        check_lam(owner, self.fit_lam, "fit_lam")
+        check_int(owner, "fit_hold", self.fit_hold, minimum=0)
+        as_weight(owner, "fit_Rtheta", self.fit_Rtheta, self.ntheta, definite=True)
 
     def _setup_subsystem(self, owner):
         if isinstance(self.model, (LinearModelCopy, NonlinearModelCopy)):
@@ -241,22 +248,12 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         y0map = LinearOutputMap(G.C[y0], G.D[np.ix_(y0, w)])
         self._init_loop(owner, st.regressor(len(yo), owner), y0map)
         self.ntheta = st.ntheta
-        self._fit_lam = check_lam(owner, self.fit_lam)
+        self._fit_lam = check_lam(owner, self.fit_lam, "fit_lam")
         check_int(owner, "fit_hold", self.fit_hold, minimum=0)
         R = as_weight(owner, "fit_Rtheta", self.fit_Rtheta, self.ntheta, definite=True)
         P0 = sla.cho_solve(sla.cho_factor(R), np.eye(self.ntheta))
         self._P_fit0 = 0.5 * (P0 + P0.T)
-        self._limits = None
-        if self.theta_limits is not None:
-            try:
-                lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), (self.ntheta,)).copy()
-                          for b in self.theta_limits)
-            except (TypeError, ValueError):
-                raise fail(owner, "theta_limits", f"a pair (low, high) of scalars or arrays of "
-                           f"length {self.ntheta}", self.theta_limits) from None
-            if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
-                raise fail(owner, "theta_limits", "(low, high) with low <= high", self.theta_limits)
-            self._limits = (lo, hi)
+        self._limits = check_limits(owner, "theta_limits", self.theta_limits, self.ntheta)
 
     def _init_loop(self, owner, regressor, y0map):
         Nf = self._target_filter(owner)
@@ -275,6 +272,8 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
                        "of the known model from v to y)", None)
         if isinstance(Nf, (int, np.integer)) and not isinstance(Nf, bool):
             n = check_int(owner, "Nf", Nf, minimum=1)
+            check_size(owner, "Nf", 8.0 * n * (mc.ny * mc.nv + mc.nx), Nf,
+                       what=f"{n} Markov parameters")
             if isinstance(mc, LinearModelCopy):
                 return markov_parameters((mc.A, mc.Bv, mc.C, np.zeros((mc.ny, mc.nv))), n)
             return mc.markov_parameters(n)
@@ -338,39 +337,56 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
 
     def run(self, y, w=None, *, reset: bool = True) -> "ModelRefinementResult":
         """Step through a record; y (nsteps, ny), w (nsteps, nw)."""
-        Y = np.asarray(y, dtype=float).reshape(len(y), -1)
-        W = None if w is None else np.asarray(w, dtype=float).reshape(len(w), -1)
-        if W is not None and W.shape[0] != Y.shape[0]:
-            raise fail(type(self).__name__, "w", f"as long as y ({Y.shape[0]} samples)",
-                       f"shape {W.shape}")
+        owner = type(self).__name__
+        mc = self._mc
+        Y = as_signal(owner, "y", y, None, mc.ny)
+        n = Y.shape[0]
+        W = None
+        if mc.nw:
+            if w is None:
+                raise fail_type(owner, "w", f"given (the model has {mc.nw} known inputs)", None)
+            W = as_signal(owner, "w", w, n, mc.nw)
+        elif w is not None and np.size(w):
+            raise fail(owner, "w", "None (the model has no known inputs)", f"shape {np.shape(w)}")
+        reset = check_bool(owner, "reset", reset)
         if reset:
             self.reset()
-        n = Y.shape[0]
-        mc = self._mc
         eng = self.loop.subsystem
+        bound = run_bound(Y, W, self.loop.xhat)
         base = CorrectedModelResult.empty(n, mc.ny, mc.nv, mc.nx, eng.ltheta)
         est = np.zeros((n, self.ntheta))
         vrec = np.zeros((n, mc.nv))
         y0h = np.zeros((n, self.y0hat.size))
+        base.y[:] = Y
+        diverged = None
         for k in range(n):
-            base.xhat[k] = self.loop.xhat
-            est[k] = self.step(Y[k], None if W is None else W[k])
+            xk = self.loop.xhat.copy()
+            try:
+                est[k] = self.step(Y[k], None if W is None else W[k])
+            except DivergenceError:
+                diverged = k
+                break
+            base.xhat[k] = xk
             base.v[k] = self.loop.v
-            base.y[k], base.yhat[k], base.z[k] = Y[k], self.loop.yhat, self.loop.z
+            base.yhat[k], base.z[k] = self.loop.yhat, self.loop.z
             base.theta[k] = eng.theta
             vrec[k] = self.v_rec
             y0h[k] = self.y0hat
+            if any(not np.all(np.abs(a[k]) <= bound)
+                   for a in (base.xhat, base.v, base.yhat, base.theta, est)):
+                diverged = k
+                break
+        blank_from(diverged, base.xhat, base.v, base.yhat, base.z, base.theta, est, vrec, y0h)
+        base.diverged_at = diverged
+        if diverged is not None:
+            warn_diverged(owner, diverged, bound, "the model copy, the estimates or theta")
         return ModelRefinementResult(**base.__dict__, estimates=est, v_rec=vrec, y0hat=y0h)
 
     # -- the refined model ----------------------------------------------
     def _theta(self, theta):
         if theta is None:
             return self.estimates.copy()
-        th = np.asarray(theta, dtype=float).reshape(-1)
-        if th.size != self.ntheta or not np.all(np.isfinite(th)):
-            raise fail(type(self).__name__, "theta", f"a finite array of {self.ntheta} parameters",
-                       th)
-        return th
+        return as_finite_vector(type(self).__name__, "theta", theta, self.ntheta)
 
     def _need_linear(self, what):
         if self._structure is None:
@@ -419,17 +435,21 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         -------
         yhat : ndarray (nsteps, ny)
         """
+        owner = type(self).__name__
         th = self._theta(theta)
         mc = self._mc
         if w is None:
             if mc.nw:
-                raise fail(type(self).__name__, "w", f"given (the model has {mc.nw} known inputs)",
-                           None)
-            n = check_int(type(self).__name__, "nsteps", nsteps, minimum=1)
+                raise fail_type(owner, "w", f"given (the model has {mc.nw} known inputs)", None)
+            n = check_int(owner, "nsteps", nsteps, minimum=1)
+            check_size(owner, "nsteps", 8.0 * n * (mc.ny + mc.nx), nsteps,
+                       what=f"{n} samples of output")
             W = np.zeros((n, 0))
         else:
-            W = np.asarray(w, dtype=float).reshape(len(w), -1)
-        x = self.loop._x0.copy() if x0 is None else np.asarray(x0, dtype=float).copy()
+            W = as_signal(owner, "w", w, None, mc.nw)
+            if nsteps is not None and check_int(owner, "nsteps", nsteps, minimum=1) != W.shape[0]:
+                raise fail(owner, "nsteps", f"None or the length of w ({W.shape[0]})", nsteps)
+        x = self.loop._x0.copy() if x0 is None else as_finite_vector(owner, "x0", x0, mc.nx)
         if self._structure is not None:
             A, B, C, D = closed_loop_arrays(self._G, self._structure.realization(th), self._v,
                                             self._w, self._yo, self._y0)
@@ -448,10 +468,7 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
 
 
 def _indices(owner, name, value, n):
-    idx = [int(i) for i in np.atleast_1d(value)]
-    if not idx or len(set(idx)) != len(idx) or min(idx) < 0 or max(idx) >= n:
-        raise fail(owner, name, f"distinct indices within 0..{n - 1}", value)
-    return idx
+    return check_indices(owner, name, value, n)
 
 
 @dataclass

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize as so
 
-from ..._validation import fail
+from ..._validation import as_finite_vector, fail
+from ...simulate import as_signal, check_limits
 from .model_refinement import ModelRefinement
 
 __all__ = ["output_error_fit", "OutputErrorResult"]
@@ -82,9 +83,7 @@ def output_error_fit(refinement: ModelRefinement, y, w=None, *, theta0=None, bou
     if not isinstance(refinement, ModelRefinement):
         raise fail(owner, "refinement", "a ModelRefinement", type(refinement).__name__)
     n_th = refinement.ntheta
-    Y = np.asarray(y, dtype=float).reshape(len(y), -1)
-    if not np.all(np.isfinite(Y)):
-        raise fail(owner, "y", "finite (no NaN or inf)", Y)
+    Y = as_signal(owner, "y", y, None, refinement._mc.ny)
     if theta0 is None:
         # the online method's start: its theta0 for a subsystem (the engine's theta is
         # the subsystem's), zero for a parameter (v(0) = 0)
@@ -92,16 +91,19 @@ def output_error_fit(refinement: ModelRefinement, y, w=None, *, theta0=None, bou
         if refinement.theta0 is not None and refinement.structure != "parameter":
             th0 = np.asarray(refinement.theta0, dtype=float).reshape(n_th).copy()
     else:
-        th0 = np.asarray(theta0, dtype=float).reshape(-1).copy()
-        if th0.size != n_th or not np.all(np.isfinite(th0)):
-            raise fail(owner, "theta0", f"a finite array of length {n_th}", th0)
+        th0 = as_finite_vector(owner, "theta0", theta0, n_th)
     if bounds is None:
         bounds = (refinement.theta_limits if refinement.structure != "parameter"
                   else refinement.v_limits)
     if bounds is None:
         lo, hi = np.full(n_th, -np.inf), np.full(n_th, np.inf)
     else:
-        lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), (n_th,)).copy() for b in bounds)
+        lo, hi = check_limits(owner, "bounds", bounds, n_th)
+    if w is not None:
+        mc = refinement._mc
+        w = as_signal(owner, "w", w, Y.shape[0], mc.nw)
+    if x0 is not None:
+        x0 = as_finite_vector(owner, "x0", x0, refinement._mc.nx)
     # least_squares needs a strictly feasible start
     span = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
     th0 = np.clip(th0, lo + 1e-6 * span, hi - 1e-6 * span)

@@ -27,7 +27,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..._validation import as_finite_vector, check_real, fail
+from ..._divergence import blank_from, run_bound, warn_diverged
+from ..._validation import as_finite_vector, check_bool, check_real, fail, fail_type
+from ...errors import DivergenceError
+from ...simulate import as_signal
 from ...core._kernels import rls_rows_update
 from ...core.adaptive_subsystem import AdaptiveSubsystem
 from ...core.base import StreamingBase
@@ -123,8 +126,8 @@ class SEIFilmRefinement(StreamingBase):
         self.fit_P0 = check_real(owner, "fit_P0", fit_P0, low=0.0, low_open=True)
         self._cell = ReducedCell() if cell is None else cell
         if not isinstance(self._cell, ReducedCell):
-            raise fail(owner, "cell", "a retrocost.systems.battery.ReducedCell",
-                       type(cell).__name__)
+            raise fail_type(owner, "cell", "a retrocost.systems.battery.ReducedCell",
+                            type(cell).__name__)
         self._driven = FilmDrivenCell(self._cell)
         engine = AdaptiveSubsystem(DenseRegressor(0, 1, 1, 1, integrator=True), [self.N1],
                                    Rtheta=Rtheta, lam=lam)
@@ -175,19 +178,35 @@ class SEIFilmRefinement(StreamingBase):
 
     def run(self, voltage, current, current_avg, *, reset=True) -> "SEIRefinementResult":
         """Step through a record (arrays of shape (n,)); returns a result with `.plot()`."""
+        owner = type(self).__name__
+        V = as_signal(owner, "voltage", voltage, None, 1)[:, 0]
+        n = V.size
+        I = as_signal(owner, "current", current, n, 1)[:, 0]
+        Ia = as_signal(owner, "current_avg", current_avg, n, 1)[:, 0]
+        reset = check_bool(owner, "reset", reset)
         if reset:
             self.reset()
-        V, I, Ia = (np.asarray(a, dtype=float).reshape(-1) for a in (voltage, current,
-                                                                        current_avg))
-        n = V.size
         out = SEIRefinementResult(t=np.arange(n) * self._cell.dt, voltage=V,
                                   voltage_model=np.zeros(n), L_hat=np.zeros(n),
                                   j0_hat=np.zeros(n), G=np.zeros(n))
+        bound = run_bound(1e3 * V, I, Ia, self.reconstruction.xhat)
+        diverged = None
         for k in range(n):
-            est = self.step(V[k], I[k], Ia[k])
+            try:
+                est = self.step(V[k], I[k], Ia[k])
+            except DivergenceError:
+                diverged = k
+                break
             out.voltage_model[k] = self.reconstruction.yhat[0] * 1e-3
             out.L_hat[k], out.j0_hat[k] = est
             out.G[k] = self.G
+            if not all(abs(a[k]) <= bound for a in (out.voltage_model, out.j0_hat, out.G)):
+                diverged = k
+                break
+        blank_from(diverged, out.voltage_model, out.L_hat, out.j0_hat, out.G)
+        out.diverged_at = diverged
+        if diverged is not None:
+            warn_diverged(owner, diverged, bound, "the model copy or the fit")
         return out
 
 
@@ -207,6 +226,9 @@ class SEIRefinementResult:
         Fitted SEI exchange-current density [A/m^2].
     G : ndarray
         Exposure [m per A/m^2].
+    diverged_at : int or None
+        First sample at which the model copy or the fit became non-finite or
+        exceeded the run's bound (rows from there on NaN); None otherwise.
     """
 
     t: np.ndarray
@@ -215,6 +237,7 @@ class SEIRefinementResult:
     L_hat: np.ndarray
     j0_hat: np.ndarray
     G: np.ndarray
+    diverged_at: int | None = None
 
     def plot(self, *, L_true=None, j0_true=None, title=None):
         """Thickness (with truth), voltage residual and the fitted j0 over time."""

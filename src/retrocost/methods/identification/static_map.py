@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..._validation import check_int, check_real, fail
+from ..._validation import as_real_array, check_choice, check_int, check_real, check_size, fail
 from ...plotting import new_figure
 
 __all__ = ["StaticMap", "hat_basis", "pwl_eval", "chebyshev_knots"]
@@ -99,14 +99,13 @@ class StaticMap:
 
     def __init__(self, knots, values, *, extrapolate: str = "linear"):
         owner = "StaticMap"
-        t = np.asarray(knots, dtype=float).reshape(-1)
-        f = np.asarray(values, dtype=float).reshape(-1)
+        t = as_real_array(owner, "knots", knots, finite=False).reshape(-1)
+        f = as_real_array(owner, "values", values, finite=False).reshape(-1)
         if t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
             raise fail(owner, "knots", "finite and strictly increasing, at least 2", t)
         if f.shape != t.shape or not np.all(np.isfinite(f)):
             raise fail(owner, "values", f"finite, shape ({t.size},)", f)
-        if extrapolate not in ("linear", "segment", "constant"):
-            raise fail(owner, "extrapolate", '"linear", "segment" or "constant"', extrapolate)
+        check_choice(owner, "extrapolate", extrapolate, ("linear", "segment", "constant"))
         self.knots, self.values, self.extrapolate = t, f, extrapolate
         if extrapolate == "linear":
             span = END_FRACTION * (t[-1] - t[0])
@@ -149,21 +148,26 @@ class StaticMap:
         extrapolate : {"linear", "segment", "constant"}
         """
         owner = "StaticMap.fit"
-        x = np.asarray(x, dtype=float).reshape(-1)
-        y = np.asarray(y, dtype=float).reshape(-1)
+        x = as_real_array(owner, "x", x, finite=False).reshape(-1)
+        y = as_real_array(owner, "y", y, finite=False).reshape(-1)
         if x.size != y.size or x.size < 2:
             raise fail(owner, "y", f"as long as x ({x.size}), at least 2 points", f"shape {y.shape}")
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-            raise fail(owner, "x", "finite (no NaN or inf)", x)
+        for name, a in (("x", x), ("y", y)):
+            if not np.all(np.isfinite(a)):
+                raise fail(owner, name, "finite (no NaN or inf)", a)
         smoothing = check_real(owner, "smoothing", smoothing, low=0.0)
         if knots is None:
             m = check_int(owner, "m", m, minimum=2)
-            lo = float(x.min()) if lo is None else float(lo)
-            hi = float(x.max()) if hi is None else float(hi)
+            check_size(owner, "m", 8.0 * m * (x.size + 3 * m), m,
+                       what=f"the basis of {m} knots")
+            lo = float(x.min()) if lo is None else check_real(owner, "lo", lo)
+            hi = float(x.max()) if hi is None else check_real(owner, "hi", hi)
             if not hi > lo:
                 raise fail(owner, "hi", f"> lo = {lo}", hi)
             knots = chebyshev_knots(lo, hi, m)
-        knots = np.asarray(knots, dtype=float)
+        knots = as_real_array(owner, "knots", knots).reshape(-1)
+        if knots.size < 2 or np.any(np.diff(knots) <= 0):
+            raise fail(owner, "knots", "strictly increasing, at least 2", knots)
         B = hat_basis(x, knots)
         mk = knots.size
         D = _slope_jumps(knots)

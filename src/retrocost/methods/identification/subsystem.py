@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
-from ..._validation import check_int, fail
+from ..._validation import check_int, check_k0, check_size, engine_bytes, fail
 from ...core._kernels import jit
 from ...core.lti import as_discrete_ss
 from ...core.regressors import Regressor, kron_structure
@@ -124,9 +124,10 @@ class SubsystemStructure:
                 raise fail(owner, "k0", "0 for a static gain (v(k) = K y0(k))", k0)
             return cls("gain", 0, nv, ny0, 0)
         order = 1 if order is None else check_int(owner, "order", order, minimum=1)
-        k0 = 0 if k0 is None else k0
-        if k0 not in (0, 1) or isinstance(k0, bool):
-            raise fail(owner, "k0", "0 (exactly proper) or 1 (strictly proper)", k0)
+        ntheta = (order * nv + (order + 1) * ny0) * nv
+        check_size(owner, "order", engine_bytes(ntheta), order,
+                   what=f"P for {ntheta} subsystem parameters")
+        k0 = 0 if k0 is None else check_k0(owner, k0)
         return cls(kind, order, nv, ny0, int(k0))
 
     @property

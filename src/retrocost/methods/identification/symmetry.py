@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..._validation import as_finite_vector, check_int, check_real, fail
+from ..._validation import as_finite_vector, as_real_array, check_int, check_real, check_size, fail
 from ...core.base import StreamingBase
 from ...plotting import new_figure
 
@@ -41,6 +41,7 @@ def check_period(owner: str, period) -> int:
     N0 = check_int(owner, "period", period, minimum=8)
     if N0 % 4:
         raise fail(owner, "period", "a multiple of 4 (the windows are split in quarters)", period)
+    check_size(owner, "period", 8.0 * (N0 + 1), period, what=f"a window of {N0 + 1} samples")
     return N0
 
 
@@ -71,7 +72,7 @@ def symmetry_index(x, period) -> np.ndarray:
     """
     owner = "symmetry_index"
     N0 = check_period(owner, period)
-    x = np.asarray(x, dtype=float).reshape(-1)
+    x = as_real_array(owner, "x", x, finite=False).reshape(-1)
     if x.size <= N0:
         raise fail(owner, "x", f"longer than one period ({N0} samples)", f"shape {x.shape}")
     if not np.all(np.isfinite(x)):
@@ -166,7 +167,7 @@ def symmetry_search(x, period, *, start: int = 0, tol: float = 0.02) -> Symmetry
     N0 = check_period(owner, period)
     start = check_int(owner, "start", start, minimum=0)
     tol = check_real(owner, "tol", tol, low=0.0, high=1.0)
-    x = np.asarray(x, dtype=float).reshape(-1)
+    x = as_real_array(owner, "x", x, finite=False).reshape(-1)
     if x.size - start < N0 + N0 // 2:
         raise fail(owner, "x", f"at least {N0 + N0 // 2} samples after `start`",
                    f"{x.size - start} samples")
