@@ -58,6 +58,23 @@ def check_pickle(make, stream):
     np.testing.assert_array_equal(ra, _run(c, s[10:]))
 
 
+def check_pickle_keeps_settings(make, stream):
+    """pickle and deepcopy keep each setting's type (python-control systems stay themselves)."""
+    import control as ct
+    a = make()
+    _run(a, stream()[:5])
+    params = a.get_params()
+    for b in (pickle.loads(pickle.dumps(a)), copy.deepcopy(a)):
+        other = b.get_params()
+        assert other.keys() == params.keys()
+        for k, v in params.items():
+            assert type(other[k]) is type(v), f"{k}: {type(v).__name__} -> {type(other[k]).__name__}"
+            if isinstance(v, ct.StateSpace):
+                for M in ("A", "B", "C", "D"):
+                    np.testing.assert_array_equal(getattr(other[k], M), getattr(v, M))
+                assert other[k].dt == v.dt and other[k].input_labels == v.input_labels
+
+
 def check_state_round_trip(make, stream):
     s = stream()
     a = make()
@@ -158,7 +175,7 @@ def check_repr(make, stream):
     assert type(make()).__name__ in repr(make())
 
 
-CHECKS = [check_reset, check_pickle, check_state_round_trip, check_state_into_fresh,
+CHECKS = [check_reset, check_pickle, check_pickle_keeps_settings, check_state_round_trip, check_state_into_fresh,
           check_bad_state_refused, check_clone,
           check_inputs_not_mutated, check_nan_leaves_state, check_repr]
 

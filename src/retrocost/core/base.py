@@ -77,14 +77,20 @@ class StreamingBase:
             getattr(self, name).set_state(state[name])
 
     def __getstate__(self):
-        # python-control systems do not pickle (they hold local lambdas); keep
-        # their arrays instead, which every retrocost constructor accepts.
+        # python-control state-space systems do not pickle (they hold a local lambda):
+        # keep their arrays and labels, and rebuild the same kind of object on loading,
+        # so a setting keeps its type (get_params() is unchanged by pickle or deepcopy)
         state = self.__dict__.copy()
         for key, value in state.items():
-            if isinstance(value, ct.LTI) and not ct.isctime(value, strict=True):
-                from .lti import as_discrete_ss
-                state[key] = as_discrete_ss(value)
+            if isinstance(value, ct.StateSpace):
+                state[key] = _StateSpaceArrays.of(value)
         return state
+
+    def __setstate__(self, state):
+        for key, value in state.items():
+            if isinstance(value, _StateSpaceArrays):
+                state[key] = value.restore()
+        self.__dict__.update(state)
 
     def __repr__(self) -> str:
         sig = inspect.signature(type(self).__init__)
@@ -128,6 +134,24 @@ class StepSignals:
                    if not np.all(np.isfinite(v)))
         return fail(type(self).__name__, bad, "finite (no NaN or inf)",
                     {"z": z, "y": y, "u_applied": ua}[bad].copy())
+
+
+class _StateSpaceArrays:
+    """A picklable record of a `control.StateSpace` (arrays, dt, signal names, name)."""
+
+    def __init__(self, A, B, C, D, dt, inputs, outputs, states, name):
+        self.A, self.B, self.C, self.D, self.dt = A, B, C, D, dt
+        self.inputs, self.outputs, self.states, self.name = inputs, outputs, states, name
+
+    @classmethod
+    def of(cls, sys: "ct.StateSpace") -> "_StateSpaceArrays":
+        return cls(np.array(sys.A), np.array(sys.B), np.array(sys.C), np.array(sys.D), sys.dt,
+                   list(sys.input_labels), list(sys.output_labels), list(sys.state_labels),
+                   sys.name)
+
+    def restore(self) -> "ct.StateSpace":
+        return ct.ss(self.A, self.B, self.C, self.D, self.dt, inputs=self.inputs,
+                     outputs=self.outputs, states=self.states, name=self.name)
 
 
 def _same(a, b) -> bool:
