@@ -731,6 +731,50 @@ add_fn("tune_pid_ise", rc.tune_pid_ise, dict(sys=systems.slow_lag()), {
 
 
 # ==================================================================================
+# plants (retrocost.systems)
+# ==================================================================================
+add_fn("lightly_damped", systems.lightly_damped, {}, {
+    "gain": any_real(none=False) + [("0", 0.0)], "wn": pos_real(none=False),
+    "zeta": nonneg_real(none=False), "dt": pos_real(none=False)})
+add_fn("slow_lag", systems.slow_lag, {}, {"b": any_real(none=False) + [("0", 0.0)],
+                                          "pole": any_real(none=False)})
+add_fn("smd_chain_maxwell", systems.smd_chain_maxwell, {}, {
+    "dt": pos_real(), "k": pos_real(), "c": pos_real()})
+add_fn("rlc_series", systems.rlc_series, {}, {"dt": pos_real(), "C": pos_real(),
+                                              "C0": pos_real()})
+add_fn("sdof_compliance", systems.sdof_compliance, {}, {"dt": pos_real()})
+add_fn("dual_smd", systems.dual_smd, {}, {
+    "measurement": v(("str", "x"), ("None", None)),
+    "masses": v(("str", "ab"), ("bool", (True, True)), ("neg", (-1.0, 1.0)), ("one", [1.0])),
+    "dt": v(("str", "1"), ("0", 0.0), ("nan", np.nan))})
+add_fn("PlanarLinkage", systems.PlanarLinkage, {}, {
+    "masses": v(("str", "ab"), ("bool", True), ("neg", (-1.0, 1.0)), ("None", None)),
+    "lengths": v(("nan", (np.nan, 1.0)), ("one", (1.0,))),
+    "stiffness": v(("neg", (-1.0, 1.0)), ("complex", (1j, 1.0))),
+    "damping": v(("str", ("a", "b")), ("inf", (np.inf, 1.0)))})
+add_fn("ReducedCell", ReducedCell, {}, {
+    "params": v(("str", "p"), ("None", None)), "dt": pos_real(),
+    "nr": int_at_least(2, huge=10**7), "nx": v(("str", "abc"), ("two", (3, 3)), ("zero", (0, 3, 3))),
+    "substeps": int_at_least(1), "j0_scale": pos_real()})
+add_fn("VanDerPol", systems.VanDerPol, {}, {"mu": any_real(none=False)})
+
+
+def _autopilot():
+    from retrocost.systems import missile as ms
+    return ms.ThreeLoopAutopilot(1.0, 1.0, 1.0, 1.0, 0.01)
+
+
+add_ctor("ThreeLoopAutopilot", lambda **kw: __import__(
+    "retrocost.systems.missile", fromlist=["x"]).ThreeLoopAutopilot(**kw),
+    dict(KA=1.0, wI=1.0, KR=1.0, KDC=1.0, dt=0.01), {
+        "KA": any_real(), "KR": any_real(), "dt": pos_real()})
+add_calls("ThreeLoopAutopilot", "step", _autopilot,
+          lambda o: [o.step(1.0, 0.5, 0.1) for _ in range(5)],
+          lambda: dict(a_c=1.0, a_n=0.5, q=0.1),
+          {"a_c": _scalar_bad(), "a_n": _scalar_bad(), "q": _scalar_bad()})
+
+
+# ==================================================================================
 # set_state of every streaming class (atomic and validated)
 # ==================================================================================
 STREAMING = {
@@ -750,6 +794,7 @@ STREAMING = {
     "LinearBlockRCO": (_lb, _warm_lb),
     "SEIFilmRefinement": (_sei, _warm_sei),
     "SymmetrySearch": (_sym, lambda o: [o.step(np.sin(k)) for k in range(20)]),
+    "ThreeLoopAutopilot": (_autopilot, lambda o: [o.step(1.0, 0.5, 0.1) for _ in range(5)]),
 }
 
 
@@ -787,7 +832,9 @@ def _corrupt(kind):
     def call(obj):
         st = obj.get_state()
         path = _first_array_key(st)
-        arr = _get(st, path)
+        if path is None:                        # a state of scalars only
+            path = next(k for k, val in st.items() if isinstance(val, float))
+        arr = np.asarray(_get(st, path))
         if kind == "missing":
             st = copy.deepcopy(st)
             del st[next(iter(st))]

@@ -40,6 +40,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.linalg as sla
 
+from .._validation import check_int, check_real, check_size, fail_type
+
 __all__ = ["CellParameters", "ReducedCell", "ocp_n", "ocp_p", "j0_n", "j0_p",
            "electrolyte_conductivity", "F", "R_GAS"]
 
@@ -219,6 +221,21 @@ class ReducedCell:
     j0_scale: float = 1e-3
 
     def __post_init__(self):
+        owner = "ReducedCell"
+        if not isinstance(self.params, CellParameters):
+            raise fail_type(owner, "params", "a CellParameters", type(self.params).__name__)
+        check_real(owner, "dt", self.dt, low=0.0, low_open=True)
+        check_int(owner, "nr", self.nr, minimum=2)
+        if (isinstance(self.nx, (str, bytes)) or not hasattr(self.nx, "__len__")
+                or len(self.nx) != 3):
+            raise fail_type(owner, "nx", "a tuple of 3 integers >= 1", self.nx)
+        for v in self.nx:
+            check_int(owner, "nx", v, minimum=1)
+        check_int(owner, "substeps", self.substeps, minimum=1)
+        check_real(owner, "j0_scale", self.j0_scale, low=0.0, low_open=True)
+        check_size(owner, "nr", 8.0 * 4 * self.nr ** 2, self.nr, what="the shell matrices")
+        check_size(owner, "nx", 8.0 * 4 * sum(self.nx) ** 2, self.nx,
+                   what="the electrolyte matrices")
         p = self.params
         h = self.dt / self.substeps
         An, bn, self._dr_n = _sphere_fv(self.nr, p.R_n, p.D_n)

@@ -32,13 +32,20 @@ from math import cos, sin
 import control as ct
 import numpy as np
 
-from .._validation import check_real
+from .._validation import check_real, fail_type
 from ..core._kernels import jit
 from ._nonlinear import ContinuousPlant, _substeps
 
 __all__ = ["PlanarLinkage", "LINKAGE_DT"]
 
 LINKAGE_DT = 0.5   # s, reconstructed sample time
+
+
+def _pair(owner, name, value) -> list:
+    """Two numbers from a pair (refusing strings, bools and other kinds)."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+        raise fail_type(owner, name, "a pair of numbers", value)
+    return list(value)
 
 
 class PlanarLinkage(ContinuousPlant):
@@ -70,11 +77,14 @@ class PlanarLinkage(ContinuousPlant):
     def __init__(self, masses=(1.0, 1.0), lengths=(1.0, 1.0), stiffness=(1.0, 1.0),
                  damping=(0.5, 0.5)):
         owner = type(self).__name__
-        self.masses = tuple(check_real(owner, "masses", v, low=0.0, low_open=True) for v in masses)
+        self.masses = tuple(check_real(owner, "masses", v, low=0.0, low_open=True)
+                            for v in _pair(owner, "masses", masses))
         self.lengths = tuple(check_real(owner, "lengths", v, low=0.0, low_open=True)
-                             for v in lengths)
-        self.stiffness = tuple(check_real(owner, "stiffness", v, low=0.0) for v in stiffness)
-        self.damping = tuple(check_real(owner, "damping", v, low=0.0) for v in damping)
+                             for v in _pair(owner, "lengths", lengths))
+        self.stiffness = tuple(check_real(owner, "stiffness", v, low=0.0)
+                               for v in _pair(owner, "stiffness", stiffness))
+        self.damping = tuple(check_real(owner, "damping", v, low=0.0)
+                             for v in _pair(owner, "damping", damping))
         (m1, m2), (l1, l2) = self.masses, self.lengths
         lc1, lc2 = l1 / 2, l2 / 2
         I1, I2 = m1 * l1 ** 2 / 12, m2 * l2 ** 2 / 12

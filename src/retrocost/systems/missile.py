@@ -32,7 +32,7 @@ from dataclasses import dataclass, field, replace
 import control as ct
 import numpy as np
 
-from .._validation import check_real, fail
+from .._validation import as_finite_vector, check_real, fail
 from ..core.base import StreamingBase
 from ..plotting import new_figure
 from . import _missile_kernels as K
@@ -386,13 +386,8 @@ class ThreeLoopAutopilot(StreamingBase):
 
     def step(self, a_c: float, a_n: float, q: float) -> float:
         """Fin command for command a_c, measured a_n (m/s^2) and q (rad/s)."""
-        vals = []
-        for name, v in (("a_c", a_c), ("a_n", a_n), ("q", q)):
-            a = np.asarray(v, dtype=float)
-            if a.size != 1 or not np.isfinite(a).all():
-                raise fail("ThreeLoopAutopilot", name, "a finite real number", v)
-            vals.append(float(a.reshape(-1)[0]))
-        a_c, a_n, q = vals
+        a_c, a_n, q = (float(as_finite_vector("ThreeLoopAutopilot", name, v, 1)[0])
+                       for name, v in (("a_c", a_c), ("a_n", a_n), ("q", q)))
         dc = self.KR * (self.wI * self.xi - q)
         self.xi += self.dt * (self.KA * (self.KDC * a_c - a_n) - q)
         return float(dc)

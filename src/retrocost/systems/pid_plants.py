@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import control as ct
 
+from .._validation import check_real, fail
+
 __all__ = ["lightly_damped", "slow_lag"]
 
 
@@ -22,6 +24,11 @@ def lightly_damped(gain: float = 1.0, wn: float = 1.0, zeta: float = 0.1,
     at dt = 0.5 s (about 12.6 samples per period); relative degree 1 with
     H1 = 0.118, H2 = 0.313.
     """
+    owner = "lightly_damped"
+    gain = _nonzero(owner, "gain", gain)
+    wn = check_real(owner, "wn", wn, low=0.0, low_open=True)
+    zeta = check_real(owner, "zeta", zeta, low=0.0)
+    dt = check_real(owner, "dt", dt, low=0.0, low_open=True)
     Gc = ct.tf([gain * wn ** 2], [1.0, 2.0 * zeta * wn, wn ** 2])
     return ct.ss(ct.c2d(Gc, dt, "zoh"))
 
@@ -33,4 +40,13 @@ def slow_lag(b: float = 0.1, pole: float = 0.95) -> ct.StateSpace:
     step that saturates the actuator keeps an integrating controller saturated
     for long: the integrator-windup case.
     """
+    b = _nonzero("slow_lag", "b", b)
+    pole = check_real("slow_lag", "pole", pole)
     return ct.ss(ct.tf([b], [1.0, -pole], dt=True))
+
+
+def _nonzero(owner, name, value) -> float:
+    v = check_real(owner, name, value)
+    if v == 0.0:
+        raise fail(owner, name, "nonzero", value)
+    return v

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
+from .._validation import check_real
 from ..core.model_copy import NonlinearModelCopy, rk4
 
 __all__ = ["RefinementCase", "smd_chain_maxwell", "rlc_series", "sdof_compliance",
@@ -108,6 +109,10 @@ def smd_chain_maxwell(*, dt: float = SMD_DT, k: float = SMD_MAXWELL["k"],
     T(s) / y0(s) = k c s / (c s + k) (a spring k in series with a damper c),
     sampled with a zero-order hold: first order, exactly proper.
     """
+    owner = "smd_chain_maxwell"
+    dt = check_real(owner, "dt", dt, low=0.0, low_open=True)
+    k = check_real(owner, "k", k, low=0.0, low_open=True)
+    c = check_real(owner, "c", c, low=0.0, low_open=True)
     m = SMD_MASSES
     A = _chain_matrices(m, SMD_KNOWN_ELEMENTS)
     Bv = np.array([[0, 0, 0, 1 / m[0], -1 / m[1], 0]], dtype=float).T
@@ -142,6 +147,10 @@ def rlc_series(*, dt: float = RLC_DT, C: float = RLC_VALUES["C"],
     model's nominal capacitor voltage y0 = q / C0, fed back as a voltage:
     L i' = w - R i - y0 + v with v = K y0, K = 1 - C0 / C (so C = C0 / (1 - K)).
     """
+    owner = "rlc_series"
+    dt = check_real(owner, "dt", dt, low=0.0, low_open=True)
+    C = check_real(owner, "C", C, low=0.0, low_open=True)
+    C0 = check_real(owner, "C0", C0, low=0.0, low_open=True)
     R, L = RLC_VALUES["R"], RLC_VALUES["L"]
     A = np.array([[0.0, 1.0], [-1.0 / (L * C0), -R / L]])
     B = np.array([[0.0, 0.0], [1.0 / L, 1.0 / L]])           # [v, w]
@@ -171,7 +180,7 @@ def sdof_compliance(*, dt: float = SDOF_DT) -> NonlinearModelCopy:
     (RK4, `SDOF_SUBSTEPS` substeps). With a positive static load the position's
     sensitivity to s is positive, so G_f = 1 carries its sign.
     """
-    dyn = _SdofDynamics(dt)
+    dyn = _SdofDynamics(check_real("sdof_compliance", "dt", dt, low=0.0, low_open=True))
     return NonlinearModelCopy(dyn.f, dyn.h, nx=2, nv=1, ny=1, nw=1)
 
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from .._validation import check_real, fail
+from .._validation import as_real_array, check_real, fail
 
 __all__ = ["dual_smd", "SMD_MASSES", "SMD_STIFFNESS", "SMD_DAMPING", "SMD_DT",
            "SMD_NMP_WEIGHT"]
@@ -85,7 +85,7 @@ def dual_smd(measurement: str = "mp", *, masses=SMD_MASSES, stiffness=SMD_STIFFN
 
 
 def _pair(owner, name, value):
-    arr = np.asarray(value, dtype=float).reshape(-1)
+    arr = as_real_array(owner, name, value, finite=False, rule="a pair of numbers").reshape(-1)
     if arr.size != 2:
         raise fail(owner, name, "a pair of numbers", value)
     return [float(v) for v in arr]
