@@ -4,13 +4,16 @@ import numpy as np
 import pytest
 
 import retrocost as rc
+from _bars import below
 from protocol import protocol_suite
 from retrocost.experiments import Context, get
 from retrocost.experiments import ch05_thermosphere as ch5
 from retrocost.experiments.runner import check_metrics
 from retrocost.systems.thermosphere import DAY, ThermosphereColumn
 
-NAMES = ["thermo-conductivity", "thermo-no-cooling", "thermo-both"]
+# measured in the quick form: param_rel_error_end, T_rms_error_refined (K)
+NAMES = {"thermo-conductivity": (1.1e-5, 0.052), "thermo-no-cooling": (0.0178, 1.83),
+         "thermo-both": (0.0031, 2.77)}
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -20,6 +23,9 @@ def test_quick_experiment_meets_the_issue(name):
     assert m["param_rel_error_end"] < 0.05                       # issue 11: within 5 %
     assert m["T_rms_error_refined"] * 5 <= m["T_rms_error_initial"]   # error drops >= 5x
     assert m["param_rel_error_start"] > 0.3                      # and the start was wrong
+    param, T = NAMES[name]                                       # and as well as measured
+    below(m, "param_rel_error_end", param)
+    below(m, "T_rms_error_refined", T)
     assert {"estimates", "profiles", "error_maps", "measurements"} <= set(out.figures)
 
 

@@ -4,12 +4,17 @@ import numpy as np
 import pytest
 
 import retrocost as rc
+from _bars import below
 from retrocost.experiments import Context, get
 from retrocost.experiments import _estimation as est
 from retrocost.experiments.runner import check_metrics
 
 EXPERIMENTS = ["ase-smd-mp", "ase-smd-nmp", "ase-linkage-linear", "ase-linkage-nonlinear",
                "ase-vanderpol", "ase-model-error"]
+# rmse_ase / rmse_openloop measured in the quick form (the bar is 0.5)
+MEASURED_RATIO = {"ase-smd-mp": 0.026, "ase-smd-nmp": 0.041, "ase-linkage-linear": 0.028,
+                  "ase-linkage-nonlinear": 0.038, "ase-vanderpol": 0.082,
+                  "ase-model-error": 0.040}
 
 
 @pytest.mark.parametrize("name", EXPERIMENTS)
@@ -18,6 +23,7 @@ def test_ase_beats_half_the_open_loop(name):
     out = get(name)(Context(quick=True))
     m = check_metrics(name, out.metrics)
     assert m["rmse_ase"] < 0.5 * m["rmse_openloop"], m
+    below({"ratio": m["rmse_ase"] / m["rmse_openloop"]}, "ratio", MEASURED_RATIO[name])
     kalman = "kf" if name in ("ase-smd-mp", "ase-smd-nmp", "ase-linkage-linear",
                               "ase-model-error") else "ekf"
     for method in ("ase", kalman, "ukf", kalman + "_mistuned", "ukf_mistuned", "openloop"):

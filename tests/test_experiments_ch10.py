@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from _bars import below
 from retrocost.experiments import Context, get
 from retrocost.experiments import ch10_missile as ch10
 from retrocost.experiments.runner import check_metrics
@@ -62,6 +63,8 @@ def test_missile_nominal_quick_and_the_oscillation_penalty():
     # the penalty on the change of q calms the fin (Figs. 10.2 vs 10.4)
     assert m["fin_tv_rcac"] < m["fin_tv_rcac_nopenalty"]
     assert m["miss_rcac"] < m["miss_autopilot"]
+    below(m, "miss_rcac", 0.0223)              # measured 0.022 m (autopilot: 0.32 m)
+    below(m, "fin_tv_rcac", 1.28)              # measured 1.28 (without the penalty: 1.63)
     assert {"fig10_1_autopilot", "fig10_4_rcac_penalty",
             "fig10_5_theta_penalty"} <= set(out.figures)
 
@@ -74,6 +77,8 @@ def test_missile_perturbed_quick():
     # the example engagement of Figs. 10.6-10.7 (Cz -> 0.7 Cz + 0.05)
     assert m["miss_rcac_example"] < m["miss_autopilot_example"]
     assert m["miss_autopilot_example"] > m["miss_autopilot_example_nominal_aero"]
+    below(m, "miss_rcac_example", 0.064)       # measured 0.064 m (autopilot: 0.94 m)
+    below(m, "miss_median_rcac", 0.0206)       # measured over the 2 quick runs
 
 
 def test_unknown_scenario_is_an_error():
