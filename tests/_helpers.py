@@ -31,13 +31,23 @@ def batch_theta(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lam, k, hold=0):
     """Minimizer of J_k over steps hold+1..k (1-based), by a dense solve.
 
     Phis[i] is Phi(i) (0-based sample i), z[i] and ua[i] the performance and the
-    applied control; Phi(-1) = 0 and signals before 0 are zero.
+    applied control; Phi(-1) = 0 and signals before 0 are zero. Constant
+    forgetting: `batch_theta_weighted` with lam on every updating step.
+    """
+    lams = np.concatenate([np.ones(hold), np.full(max(k - hold, 0), lam)])
+    return batch_theta_weighted(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lams, k, hold)
+
+
+def batch_theta_weighted(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lams, k, hold=0):
+    """argmin J_k over the steps hold+1..k with per-step forgetting factors lams (dense solve).
+
+    Sample i (0-based, step i+1) enters with weight prod(lams[i+1:k]); the prior
+    with prod(lams[:k]) (lams[i] = 1 for the steps without an update).
     """
     nf, lz, lu = Nf.shape
     lt = Phis.shape[2]
     H = np.zeros((lt, lt))
     g = np.zeros(lt)
-    n_upd = k - hold
     for i in range(hold, k):            # 0-based sample i is step i+1
         Phi_f = np.zeros((lz, lt))
         u_f = np.zeros(lz)
@@ -46,12 +56,12 @@ def batch_theta(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lam, k, hold=0):
                 Phi_f += Nf[j - 1] @ Phis[i - j]
                 u_f += Nf[j - 1] @ ua[i - j]
         Phi_prev = Phis[i - 1] if i >= 1 else np.zeros((lu, lt))
-        wgt = lam ** (k - 1 - i)
-        e = z[i] - u_f
+        wgt = np.prod(lams[i + 1:k])
         H += wgt * (Phi_f.T @ Rz @ Phi_f + Phi_prev.T @ Ru @ Phi_prev)
-        g += wgt * (Phi_f.T @ Rz @ e)
-    H += lam ** n_upd * Rtheta
-    g -= lam ** n_upd * Rtheta @ theta0
+        g += wgt * (Phi_f.T @ Rz @ (z[i] - u_f))
+    w0 = np.prod(lams[:k])
+    H += w0 * Rtheta
+    g -= w0 * Rtheta @ theta0
     return np.linalg.solve(H, -g), np.linalg.cond(H)
 
 

@@ -23,7 +23,6 @@ import pytest
 import retrocost as rc
 from retrocost import systems
 from retrocost.core import DenseRegressor
-from retrocost.methods.identification.subsystem import SubsystemStructure
 from retrocost.montecarlo import monte_carlo, run_seed
 from retrocost.systems.battery import ReducedCell
 
@@ -35,7 +34,7 @@ NOT_NUMERIC = {"structure", "terms", "fit", "stack", "follow", "regress_on", "ex
                "forgetting", "solver", "sys", "model", "closed_loop", "subsystem", "controller",
                "estimator", "regressor", "func", "client", "progress", "record", "static_map",
                "cell", "regressor_signal", "fit_delays", "args", "y0_outputs", "v_inputs",
-               "trace_max"}
+               "trace_max", "measurement", "params"}
 
 
 @dataclass
@@ -798,16 +797,25 @@ STREAMING = {
 }
 
 
-def _first_array_key(state, want=None):
+def _find(state, match):
+    """Path (key, or (child, path)) of the first array entry with match(key, value), or None."""
     for k, val in state.items():
-        if isinstance(val, np.ndarray) and val.size and (want is None or k == want):
+        if isinstance(val, np.ndarray) and match(k, val):
             return k
     for k, val in state.items():
         if isinstance(val, dict):
-            sub = _first_array_key(val, want)
+            sub = _find(val, match)
             if sub is not None:
                 return (k, sub)
     return None
+
+
+def _first_array_key(state):
+    return _find(state, lambda k, val: val.size > 0)
+
+
+def _find_key(state, key):
+    return _find(state, lambda k, val: k == key)
 
 
 def _set(state, path, value):
@@ -867,16 +875,6 @@ def _corrupt(kind):
         obj.set_state(st)
     return call
 
-
-def _find_key(state, key):
-    if key in state and isinstance(state[key], np.ndarray):
-        return key
-    for k, val in state.items():
-        if isinstance(val, dict):
-            sub = _find_key(val, key)
-            if sub is not None:
-                return (k, sub)
-    return None
 
 
 for cname, (mk, warm) in STREAMING.items():

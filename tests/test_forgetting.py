@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 import retrocost as rc
-from _helpers import Phi_reference, assert_close_to_rounding, phi_reference, random_spd
+from _helpers import (Phi_reference, assert_close_to_rounding, batch_theta_weighted,
+                      phi_reference, random_spd)
 from protocol import protocol_suite
 from retrocost import systems
 
@@ -22,25 +23,7 @@ def weighted_batch_theta(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lams, k):
     Term i (0-based sample i, step i+1) has weight prod(lams[i+1:k]); the prior
     prod(lams[:k]). Built from the definitions (ALGORITHMS.md), not the kernels.
     """
-    nf, lz, lu = Nf.shape
-    lt = Phis.shape[2]
-    H = np.zeros((lt, lt))
-    g = np.zeros(lt)
-    for i in range(k):
-        Phi_f = np.zeros((lz, lt))
-        u_f = np.zeros(lz)
-        for j in range(1, nf + 1):
-            if i - j >= 0:
-                Phi_f += Nf[j - 1] @ Phis[i - j]
-                u_f += Nf[j - 1] @ ua[i - j]
-        Phi_prev = Phis[i - 1] if i >= 1 else np.zeros((lu, lt))
-        wgt = np.prod(lams[i + 1:k])
-        H += wgt * (Phi_f.T @ Rz @ Phi_f + Phi_prev.T @ Ru @ Phi_prev)
-        g += wgt * (Phi_f.T @ Rz @ (z[i] - u_f))
-    w0 = np.prod(lams[:k])
-    H += w0 * Rtheta
-    g -= w0 * Rtheta @ theta0
-    return np.linalg.solve(H, -g), np.linalg.cond(H)
+    return batch_theta_weighted(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lams, k)
 
 
 @pytest.mark.parametrize("lz, lu, nf, nc, integrator", [(1, 1, 2, 2, True), (2, 2, 1, 2, False)])

@@ -5,7 +5,7 @@ the integrator, the weights (Rz, Ru, Rtheta; Ru may be zero or singular), the
 forgetting factor, the hold, the forgetting scheme ("constant" or "bounded"),
 saturation of the applied control and the data; at every step theta must equal
 the minimizer of the cumulative cost J_k built by a dense solve from its
-definition (tests/_helpers.py, ALGORITHMS.md), to rounding (100 eps cond(H)).
+definition (`_helpers.batch_theta_weighted`), to rounding (100 eps cond(H)).
 
 With the per-step forgetting factors lam_k the engine reports (lam for
 "constant", in [lam, 1] for "bounded"; 1 on steps without an update), the
@@ -18,36 +18,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import retrocost as rc
-from _helpers import Phi_reference, assert_close_to_rounding, phi_reference, random_spd
+from _helpers import (Phi_reference, assert_close_to_rounding, batch_theta_weighted,
+                      phi_reference, random_spd)
 
 NSTEPS = 24
-
-
-def batch_theta_weighted(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lams, k, hold):
-    """argmin J_k over the steps hold+1..k with per-step factors lams (dense solve).
-
-    Sample i (0-based, step i+1) enters with weight prod(lams[i+1:k]); the prior
-    with prod(lams[:k]). Phis[i] is Phi(i); Phi(-1) = 0, signals before 0 are 0.
-    """
-    nf, lz, lu = Nf.shape
-    lt = Phis.shape[2]
-    H = np.zeros((lt, lt))
-    g = np.zeros(lt)
-    for i in range(hold, k):
-        Phi_f = np.zeros((lz, lt))
-        u_f = np.zeros(lz)
-        for j in range(1, nf + 1):
-            if i - j >= 0:
-                Phi_f += Nf[j - 1] @ Phis[i - j]
-                u_f += Nf[j - 1] @ ua[i - j]
-        Phi_prev = Phis[i - 1] if i >= 1 else np.zeros((lu, lt))
-        w = np.prod(lams[i + 1:k])
-        H += w * (Phi_f.T @ Rz @ Phi_f + Phi_prev.T @ Ru @ Phi_prev)
-        g += w * (Phi_f.T @ Rz @ (z[i] - u_f))
-    w0 = np.prod(lams[:k])
-    H += w0 * Rtheta
-    g -= w0 * Rtheta @ theta0
-    return np.linalg.solve(H, -g), np.linalg.cond(H)
 
 
 configs = st.fixed_dictionaries({

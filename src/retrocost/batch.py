@@ -26,7 +26,6 @@ from ._divergence import blank_from, first_divergence, run_bound
 from ._validation import as_real_array, check_int, check_size, fail, fail_type
 from .core import _kernels
 from .core._fastpath import ENGINE_STATE, REGRESSOR_STATE, as_c, engine_kernel_ready
-from .core.lti import as_discrete_ss
 from .plotting import new_figure
 from .errors import DIVERGENCE_BOUND, DivergenceError, DivergenceWarning
 from .results import SimulationResult

@@ -27,7 +27,7 @@ from ..core.model_copy import LinearModelCopy, as_model_copy
 from ..plotting import new_figure, plot_signals
 from ..simulate import as_signal, check_fast, check_limits
 
-__all__ = ["CorrectedModel", "CorrectedModelResult", "CorrectedModelView"]
+__all__ = ["CorrectedModel", "CorrectedModelResult", "CorrectedModelView", "read_records"]
 
 
 class CorrectedModel(StreamingBase):
@@ -190,16 +190,8 @@ class CorrectedModel(StreamingBase):
         NaN and a `DivergenceWarning` is issued.
         """
         owner = type(self).__name__
-        m = self._model
-        Y = as_signal(owner, "y", y, None, m.ny)
+        Y, W = read_records(owner, self._model, y, w)
         n = Y.shape[0]
-        W = None
-        if m.nw:
-            if w is None:
-                raise fail_type(owner, "w", f"given (the model has {m.nw} known inputs)", None)
-            W = as_signal(owner, "w", w, n, m.nw)
-        elif w is not None and np.size(w):
-            raise fail(owner, "w", "None (the model has no known inputs)", f"shape {np.shape(w)}")
         R = (None if regressor_y is None
              else as_signal(owner, "regressor_y", regressor_y, n, self.subsystem.ly))
         check_fast(owner, fast)
@@ -309,6 +301,23 @@ def _kernel_result(Y, rec, done, bound) -> "CorrectedModelResult":
     blank_from(diverged, rec["y"], rec["z"], rec["u_applied"], rec["x"], rec["theta"])
     return CorrectedModelResult(np.arange(n, dtype=float), Y.copy(), rec["y"], rec["z"],
                                 rec["u_applied"], rec["x"], rec["theta"], diverged)
+
+
+def read_records(owner: str, model, y, w):
+    """Measurement and known-input records of a whole run, checked: (Y (n, ny), W (n, nw) or None).
+
+    `model` is the model copy (its ny and nw); w is required when the model
+    has known inputs and refused when it has none.
+    """
+    Y = as_signal(owner, "y", y, None, model.ny)
+    W = None
+    if model.nw:
+        if w is None:
+            raise fail_type(owner, "w", f"given (the model has {model.nw} known inputs)", None)
+        W = as_signal(owner, "w", w, Y.shape[0], model.nw)
+    elif w is not None and np.size(w):
+        raise fail(owner, "w", "None (the model has no known inputs)", f"shape {np.shape(w)}")
+    return Y, W
 
 
 def _model_vector(value, size, owner, what) -> np.ndarray:

@@ -18,13 +18,14 @@ import numpy as np
 from ..._divergence import blank_from, run_bound, warn_diverged
 from ..._validation import (as_finite_vector, as_real_array, check_bool, check_choice,
                             check_int, check_real, check_size, fail, fail_type)
-from ...errors import DIVERGENCE_BOUND, DivergenceError
+from ...errors import DivergenceError
 from ...core.base import StreamingBase
 from ...core.model_copy import LinearModelCopy, as_model_copy
 from ...core.target_filter import as_target_filter
 from ...plotting import new_figure, plot_signals
 from ..control.rcac import RCAC
-from ..corrected_model import CorrectedModel, CorrectedModelView
+from ...simulate import as_signal
+from ..corrected_model import CorrectedModel, CorrectedModelView, read_records
 
 __all__ = ["InputReconstructor", "InputReconstructionResult", "recon_rel_error_tail",
            "relative_degree"]
@@ -241,17 +242,7 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
             (``res.diverged_at``, NaN rows after it, a `DivergenceWarning`).
         """
         owner = type(self).__name__
-        Y = _as_record(owner, "y", y, self.ny)
-        W = None
-        if self.nw:
-            if w is None:
-                raise fail_type(owner, "w", f"given (the model has {self.nw} known inputs)", None)
-            W = _as_record(owner, "w", w, self.nw)
-            if W.shape[0] != Y.shape[0]:
-                raise fail(owner, "w", f"as long as y ({Y.shape[0]} samples)",
-                           f"shape {W.shape}")
-        elif w is not None and np.size(w):
-            raise fail(owner, "w", "None (the model has no known inputs)", f"shape {np.shape(w)}")
+        Y, W = read_records(owner, self._model, y, w)
         reset = check_bool(owner, "reset", reset)
         if reset:
             self.reset()
@@ -312,18 +303,8 @@ def _markov(mc, n, x0):
 
 
 def _as_record(owner, name, value, width) -> np.ndarray:
-    """A record as (nsteps >= 1, width): real, finite, |x| <= DIVERGENCE_BOUND."""
-    rule = f"a real array of shape (nsteps, {width})" + (" or (nsteps,)" if width == 1 else "")
-    arr = as_real_array(owner, name, value, finite=False, rule=rule)
-    if arr.ndim == 1 and width == 1:
-        arr = arr[:, None]
-    if arr.ndim != 2 or arr.shape[1] != width or arr.shape[0] == 0:
-        raise fail(owner, name, rule + ", at least one sample", f"shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise fail(owner, name, "finite (no NaN or inf)", arr)
-    if np.max(np.abs(arr)) > DIVERGENCE_BOUND:
-        raise fail(owner, name, f"at most {DIVERGENCE_BOUND:.0e} in magnitude", arr)
-    return arr
+    """A record as (nsteps >= 1, width): real, finite, |x| <= DIVERGENCE_BOUND (`as_signal`)."""
+    return as_signal(owner, name, value, None, width)
 
 
 @dataclass

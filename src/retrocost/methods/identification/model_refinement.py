@@ -45,7 +45,8 @@ from ...core.lti import DiscreteSS, as_discrete_ss, markov_parameters
 from ...core.model_copy import LinearModelCopy, NonlinearModelCopy, as_model_copy
 from ...core.regressors import DenseRegressor
 from ...plotting import new_figure, plot_signals
-from ..corrected_model import CorrectedModel, CorrectedModelResult, CorrectedModelView
+from ..corrected_model import (CorrectedModel, CorrectedModelResult, CorrectedModelView,
+                               read_records)
 from .subsystem import (STRUCTURES, SubsystemStructure, close_subsystem_loop,
                         closed_loop_arrays, simulate_ss)
 
@@ -339,15 +340,8 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         """Step through a record; y (nsteps, ny), w (nsteps, nw)."""
         owner = type(self).__name__
         mc = self._mc
-        Y = as_signal(owner, "y", y, None, mc.ny)
+        Y, W = read_records(owner, mc, y, w)
         n = Y.shape[0]
-        W = None
-        if mc.nw:
-            if w is None:
-                raise fail_type(owner, "w", f"given (the model has {mc.nw} known inputs)", None)
-            W = as_signal(owner, "w", w, n, mc.nw)
-        elif w is not None and np.size(w):
-            raise fail(owner, "w", "None (the model has no known inputs)", f"shape {np.shape(w)}")
         reset = check_bool(owner, "reset", reset)
         if reset:
             self.reset()
