@@ -1,0 +1,272 @@
+"""The "limit" of `retrocost bench`: a minimal compiled loop of the engine's update.
+
+What the hardware allows for one-step RCAC (k0 = 1, y = z, Rz = I,
+Ru = ru I, P(0) = I / Rtheta) when nothing but the arithmetic is left: the
+whole controller state in **one packed float64 array** (`pack`), one compiled
+function per step and no validation, no Python objects, no allocation but the
+returned u. Two variants:
+
+- streaming, ``u = limit_step(state, z)``: called from the same Python plant
+  loop as the other streaming paths;
+- whole run, ``limit_run(state, A, B, C, R, Z, U)``: the plant
+  x <- A x + B u, z = C x - r inside the compiled loop.
+
+The arithmetic is the engine's (`core._kernels`): phi(k) = [u(k-1..k-nc);
+z(k-1..k-nc); g(k)], Phi = I kron phi', filtered rows X = [Phi_f(k);
+sqrt(ru) Phi(k-1)] with t = [-(z - u_f); 0], P <- P / lam, then one exact
+rank-one update per row (g = P x summed column by column, s = 1 + x' g,
+theta <- theta - g (x' theta - t) / s, P[a, b] -= g[a] g[b] / s on full rows,
+so P stays exactly symmetric), u = Phi(k) theta. The rows are built from the
+history of phi rather than of Phi (the same numbers: the skipped terms are
+exact zeros). tests/test_bench.py checks that u equals `RCAC`'s to rounding.
+
+The functions are plain Python until `compiled()` compiles them with numba
+(imported only then); without numba the bench leaves the limit out rather
+than timing the plain-Python form.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["pack", "layout", "limit_step", "limit_run", "compiled", "available", "HEADER",
+           "PLAIN_UPDATE"]
+
+#: Slots at the start of the state: nc, lu, lz, nf, integrator, lam, sqrt(ru), rows.
+HEADER = 8
+
+
+def layout(nc: int, lu: int, lz: int, nf: int, integrator: bool, rows: int) -> dict:
+    """Offsets of the blocks of the packed state: name -> (start, size)."""
+    lphi = nc * (lu + lz) + (lz if integrator else 0)
+    lt = lu * lphi
+    sizes = [("Nf", nf * lz * lu), ("theta", lt), ("P", lt * lt), ("phi", lphi),
+             ("phi_hist", nf * lphi), ("u_hist", nf * lu), ("u", lu), ("z_prev", lz),
+             ("X", rows * lt), ("t", rows), ("g", lt)]
+    out, o = {}, HEADER
+    for name, n in sizes:
+        out[name] = (o, n)
+        o += n
+    out["end"] = (o, 0)
+    return out
+
+
+def pack(nc: int, Nf, *, integrator: bool = False, Rtheta: float = 1.0, Ru: float = 0.0,
+         lam: float = 1.0) -> np.ndarray:
+    """The packed initial state of the controller (theta = 0, P = I / Rtheta).
+
+    Parameters
+    ----------
+    nc : int
+        Controller order.
+    Nf : array_like, shape (nf,) or (nf, lz, lu)
+        Target-filter numerators.
+    integrator, Rtheta, Ru, lam
+        As in `retrocost.RCAC` (scalar weights).
+
+    Returns
+    -------
+    state : ndarray, shape (n,)
+        Header (`HEADER` slots), then the blocks of `layout`.
+    """
+    Nf = np.asarray(Nf, dtype=float)
+    Nf = Nf.reshape(-1, 1, 1) if Nf.ndim == 1 else Nf
+    nf, lz, lu = Nf.shape
+    rows = lz + (lu if Ru > 0 else 0)
+    lay = layout(nc, lu, lz, nf, integrator, rows)
+    s = np.zeros(lay["end"][0])
+    s[:HEADER] = [nc, lu, lz, nf, 1.0 if integrator else 0.0, lam, np.sqrt(Ru), rows]
+    o, n = lay["Nf"]
+    s[o:o + n] = Nf.ravel()
+    o, n = lay["P"]
+    lt = lay["theta"][1]
+    s[o:o + n] = (np.eye(lt) / Rtheta).ravel()
+    return s
+
+
+def _update(s, z):
+    """One step on the packed state `s` with z(k) (lz,); u(k) is left in s.
+
+    Returns the offset of u(k) in `s`. The blocks are taken as views of `s`
+    (no copy), so the loops index arrays with non-negative loop counters.
+    """
+    nc = int(s[0])
+    lu = int(s[1])
+    lz = int(s[2])
+    nf = int(s[3])
+    integ = s[4] != 0.0
+    lam = s[5]
+    sru = s[6]
+    rows = int(s[7])
+    lphi = nc * (lu + lz) + (lz if integ else 0)
+    lt = lu * lphi
+    o = HEADER
+    Nf = s[o:o + nf * lz * lu].reshape((nf, lz, lu))
+    o += nf * lz * lu
+    theta = s[o:o + lt]
+    o += lt
+    P = s[o:o + lt * lt].reshape((lt, lt))
+    o += lt * lt
+    phi = s[o:o + lphi]
+    o += lphi
+    ph = s[o:o + nf * lphi].reshape((nf, lphi))
+    o += nf * lphi
+    uh = s[o:o + nf * lu].reshape((nf, lu))
+    o += nf * lu
+    ou = o
+    u = s[o:o + lu]
+    o += lu
+    zp = s[o:o + lz]
+    o += lz
+    X = s[o:o + rows * lt].reshape((rows, lt))
+    o += rows * lt
+    t = s[o:o + rows]
+    o += rows
+    g = s[o:o + lt]
+    # filter histories: shift in phi(k-1) and u(k-1)
+    for i in range(nf - 1, 0, -1):
+        for c in range(lphi):
+            ph[i, c] = ph[i - 1, c]
+        for b in range(lu):
+            uh[i, b] = uh[i - 1, b]
+    for c in range(lphi):
+        ph[0, c] = phi[c]
+    for b in range(lu):
+        uh[0, b] = u[b]
+    # rows X = [Phi_f(k); sqrt(ru) Phi(k-1)], t = [-(z - u_f); 0]
+    for r in range(rows):
+        for c in range(lt):
+            X[r, c] = 0.0
+    for a in range(lz):
+        uf = 0.0
+        for i in range(nf):
+            for b in range(lu):
+                uf += Nf[i, a, b] * uh[i, b]
+        t[a] = -(z[a] - uf)
+        for b in range(lu):
+            for c in range(lphi):
+                acc = 0.0
+                for i in range(nf):
+                    acc += Nf[i, a, b] * ph[i, c]
+                X[a, b * lphi + c] = acc
+    for r in range(rows - lz):
+        t[lz + r] = 0.0
+        for c in range(lphi):
+            X[lz + r, r * lphi + c] = sru * ph[0, c]
+    # P <- P / lam, then one exact rank-one update per row
+    if lam != 1.0:
+        inv_lam = 1.0 / lam
+        for a in range(lt):
+            for b in range(lt):
+                P[a, b] *= inv_lam
+    for r in range(rows):
+        for a in range(lt):
+            g[a] = 0.0
+        for b in range(lt):
+            xb = X[r, b]
+            for a in range(lt):
+                g[a] += P[b, a] * xb
+        sv = 1.0
+        e = -t[r]
+        for a in range(lt):
+            sv += X[r, a] * g[a]
+            e += X[r, a] * theta[a]
+        cf = e / sv
+        inv_s = 1.0 / sv
+        for a in range(lt):
+            ga = g[a]
+            theta[a] -= ga * cf
+            for b in range(lt):
+                P[a, b] -= ga * g[b] * inv_s
+    # phi(k): shift in u(k-1), z(k-1) and the integrator; u(k) = Phi(k) theta
+    for i in range(nc - 1, 0, -1):
+        for b in range(lu):
+            phi[i * lu + b] = phi[(i - 1) * lu + b]
+        for a in range(lz):
+            phi[nc * lu + i * lz + a] = phi[nc * lu + (i - 1) * lz + a]
+    if nc > 0:
+        for b in range(lu):
+            phi[b] = u[b]
+        for a in range(lz):
+            phi[nc * lu + a] = zp[a]
+    if integ:
+        for a in range(lz):
+            phi[nc * (lu + lz) + a] += zp[a]
+    for a in range(lz):
+        zp[a] = z[a]
+    for b in range(lu):
+        acc = 0.0
+        for c in range(lphi):
+            acc += theta[b * lphi + c] * phi[c]
+        u[b] = acc
+    return ou
+
+
+#: the plain-Python update (`compiled` rebinds ``_update`` to its compiled form).
+PLAIN_UPDATE = _update
+
+
+def limit_step(s, z):
+    """Streaming limit: one step with z(k) (lz,); returns a copy of u(k) (lu,)."""
+    ou = _update(s, z)
+    return s[ou:ou + int(s[1])].copy()
+
+
+def limit_run(s, A, B, C, R, Z, U):
+    """Whole-run limit: y = C x, z = y - R[i], u = step(z), x <- A x + B u.
+
+    `R` (nsteps, lz) is the command; `Z` and `U` (nsteps, lz) and (nsteps, lu)
+    receive z and u. The plant starts from rest; returns the final x.
+    """
+    n = A.shape[0]
+    m = B.shape[1]
+    p = C.shape[0]
+    x = np.zeros(n)
+    xn = np.empty(n)
+    z = np.empty(p)
+    for i in range(R.shape[0]):
+        for a in range(p):
+            acc = 0.0
+            for b in range(n):
+                acc += C[a, b] * x[b]
+            z[a] = acc - R[i, a]
+            Z[i, a] = z[a]
+        ou = _update(s, z)
+        for b in range(m):
+            U[i, b] = s[ou + b]
+        for a in range(n):
+            acc = 0.0
+            for b in range(n):
+                acc += A[a, b] * x[b]
+            acc2 = 0.0
+            for b in range(m):
+                acc2 += B[a, b] * s[ou + b]
+            xn[a] = acc + acc2
+        for a in range(n):
+            x[a] = xn[a]
+    return x
+
+
+_COMPILED = None
+
+
+def available() -> bool:
+    """True when numba can be imported (and is not disabled for retrocost)."""
+    from ..core._kernels import NUMBA_ENABLED
+    return bool(NUMBA_ENABLED)
+
+
+def compiled():
+    """(limit_step, limit_run) compiled with numba, or None without numba.
+
+    numba is imported here, not with this module; the first call compiles
+    (or loads the cache next to this file).
+    """
+    global _COMPILED, _update
+    if _COMPILED is None and available():
+        import numba
+        jit = numba.njit(cache=True, nogil=True)
+        if not isinstance(_update, numba.core.dispatcher.Dispatcher):
+            _update = jit(_update)     # the callers below resolve it when compiled
+        _COMPILED = (jit(limit_step), jit(limit_run))
+    return _COMPILED
