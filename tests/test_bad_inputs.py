@@ -409,6 +409,8 @@ add_calls("CorrectedModel", "run", _cm, _warm_y(), lambda: dict(y=np.ones(N_REC)
     "fast": v(("str", "yes"), ("int", 1)),
 })
 
+CASES.append(Case("CorrectedModel.run(1.0)", lambda o: o.run(1.0), "y", make=_cm,
+                  warm=_warm_y()))           # issue 17 item 8: was a TypeError from len()
 IR_BASE = dict(model=G_NMP, nc=4, nf=2)
 add_ctor("InputReconstructor", rc.InputReconstructor, IR_BASE, {
     "model": v(("str", "G"), ("None", None)),

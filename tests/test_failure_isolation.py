@@ -127,6 +127,15 @@ def test_a_diverging_adaptive_pid_does_not_blame_z():
     assert len(msgs) == 1 and f"sample {res.diverged_at}" in msgs[0] and "`z`" not in msgs[0]
 
 
+@pytest.mark.parametrize("fast", [None, False])
+def test_an_overflowing_plant_is_a_divergence_not_an_error_about_z(fast):
+    """Issue 17 item 8: a plant whose state overflows used to raise "RCAC: `z` ..."."""
+    G = ct.ss([[1e200]], [[1.0]], [[1.0]], 0, dt=True)
+    with pytest.warns(DivergenceWarning, match="diverged at sample"):
+        res = rc.simulate(G, rc.RCAC(1, [1.0]), np.ones(20), x0=[1.0], fast=fast)
+    assert res.diverged_at == 1 and np.all(np.isnan(res.y[1:])) and res.y[0, 0] == 1.0
+
+
 def test_corrected_model_run_reports_divergence_on_both_paths():
     """A model copy driven the wrong way (G_f of the wrong sign) runs away."""
     G = systems.mp_siso_rd1()

@@ -77,19 +77,20 @@ class StreamingBase:
             getattr(self, name).set_state(state[name])
 
     def __getstate__(self):
-        # python-control state-space systems do not pickle (they hold a local lambda):
-        # keep their arrays and labels, and rebuild the same kind of object on loading,
-        # so a setting keeps its type (get_params() is unchanged by pickle or deepcopy)
+        # python-control state-space systems do not pickle (they hold two local
+        # lambdas): keep them without those functions and rebuild them on loading,
+        # so a setting keeps its type and content (get_params() is unchanged by
+        # pickle or deepcopy)
         state = self.__dict__.copy()
         for key, value in state.items():
             if isinstance(value, ct.StateSpace):
-                state[key] = _StateSpaceArrays.of(value)
+                state[key] = _freeze(value)
         return state
 
     def __setstate__(self, state):
         for key, value in state.items():
-            if isinstance(value, _StateSpaceArrays):
-                state[key] = value.restore()
+            if isinstance(value, _FrozenStateSpace):
+                state[key] = value.thaw()
         self.__dict__.update(state)
 
     def __repr__(self) -> str:
@@ -136,22 +137,42 @@ class StepSignals:
                     {"z": z, "y": y, "u_applied": ua}[bad].copy())
 
 
-class _StateSpaceArrays:
-    """A picklable record of a `control.StateSpace` (arrays, dt, signal names, name)."""
+class _FrozenStateSpace:
+    """A picklable stand-in for a `control.StateSpace` (or subclass): its attributes
+    without the two functions StateSpace.__init__ builds, which `thaw` rebuilds."""
 
-    def __init__(self, A, B, C, D, dt, inputs, outputs, states, name):
-        self.A, self.B, self.C, self.D, self.dt = A, B, C, D, dt
-        self.inputs, self.outputs, self.states, self.name = inputs, outputs, states, name
+    def __init__(self, cls, attrs: dict):
+        self.cls, self.attrs = cls, attrs
 
-    @classmethod
-    def of(cls, sys: "ct.StateSpace") -> "_StateSpaceArrays":
-        return cls(np.array(sys.A), np.array(sys.B), np.array(sys.C), np.array(sys.D), sys.dt,
-                   list(sys.input_labels), list(sys.output_labels), list(sys.state_labels),
-                   sys.name)
+    def thaw(self):
+        sys = self.cls.__new__(self.cls)
+        sys.__dict__.update({k: _thaw(v) for k, v in self.attrs.items()})
+        # the same functions StateSpace.__init__ defines: x' = A x + B u, y = C x + D u
+        sys.updfcn = lambda t, x, u, params: sys.A @ np.atleast_1d(x) + sys.B @ np.atleast_1d(u)
+        sys.outfcn = lambda t, x, u, params: sys.C @ np.atleast_1d(x) + sys.D @ np.atleast_1d(u)
+        return sys
 
-    def restore(self) -> "ct.StateSpace":
-        return ct.ss(self.A, self.B, self.C, self.D, self.dt, inputs=self.inputs,
-                     outputs=self.outputs, states=self.states, name=self.name)
+
+def _freeze(value):
+    """`value` with every StateSpace inside (lists, tuples, dicts, attributes) frozen."""
+    if isinstance(value, ct.StateSpace):
+        attrs = {k: _freeze(v) for k, v in vars(value).items() if k not in ("updfcn", "outfcn")}
+        return _FrozenStateSpace(type(value), attrs)
+    if isinstance(value, (list, tuple)):
+        return type(value)(_freeze(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _freeze(v) for k, v in value.items()}
+    return value
+
+
+def _thaw(value):
+    if isinstance(value, _FrozenStateSpace):
+        return value.thaw()
+    if isinstance(value, (list, tuple)):
+        return type(value)(_thaw(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _thaw(v) for k, v in value.items()}
+    return value
 
 
 def _same(a, b) -> bool:
