@@ -55,7 +55,14 @@ class StreamingBase:
         return state
 
     def set_state(self, state: dict) -> None:
-        """Restore a state produced by `get_state` of an object with equal settings."""
+        """Restore a state produced by `get_state` of an object with equal settings.
+
+        The whole state (children included) is validated first
+        (`retrocost._validation.validate_state`: keys, shapes, finiteness,
+        counters, covariances); a rejected state leaves the object unchanged.
+        """
+        from .._validation import validate_state
+        validate_state(self, state)
         for name in self._state_attrs:
             value = state[name]
             current = getattr(self, name)
@@ -70,14 +77,21 @@ class StreamingBase:
             getattr(self, name).set_state(state[name])
 
     def __getstate__(self):
-        # python-control systems do not pickle (they hold local lambdas); keep
-        # their arrays instead, which every retrocost constructor accepts.
+        # python-control state-space systems do not pickle (they hold two local
+        # lambdas): keep them without those functions and rebuild them on loading,
+        # so a setting keeps its type and content (get_params() is unchanged by
+        # pickle or deepcopy)
         state = self.__dict__.copy()
         for key, value in state.items():
-            if isinstance(value, ct.LTI) and not ct.isctime(value, strict=True):
-                from .lti import as_discrete_ss
-                state[key] = as_discrete_ss(value)
+            if isinstance(value, ct.StateSpace):
+                state[key] = _freeze(value)
         return state
+
+    def __setstate__(self, state):
+        for key, value in state.items():
+            if isinstance(value, _FrozenStateSpace):
+                state[key] = value.thaw()
+        self.__dict__.update(state)
 
     def __repr__(self) -> str:
         sig = inspect.signature(type(self).__init__)
@@ -121,6 +135,44 @@ class StepSignals:
                    if not np.all(np.isfinite(v)))
         return fail(type(self).__name__, bad, "finite (no NaN or inf)",
                     {"z": z, "y": y, "u_applied": ua}[bad].copy())
+
+
+class _FrozenStateSpace:
+    """A picklable stand-in for a `control.StateSpace` (or subclass): its attributes
+    without the two functions StateSpace.__init__ builds, which `thaw` rebuilds."""
+
+    def __init__(self, cls, attrs: dict):
+        self.cls, self.attrs = cls, attrs
+
+    def thaw(self):
+        sys = self.cls.__new__(self.cls)
+        sys.__dict__.update({k: _thaw(v) for k, v in self.attrs.items()})
+        # the same functions StateSpace.__init__ defines: x' = A x + B u, y = C x + D u
+        sys.updfcn = lambda t, x, u, params: sys.A @ np.atleast_1d(x) + sys.B @ np.atleast_1d(u)
+        sys.outfcn = lambda t, x, u, params: sys.C @ np.atleast_1d(x) + sys.D @ np.atleast_1d(u)
+        return sys
+
+
+def _freeze(value):
+    """`value` with every StateSpace inside (lists, tuples, dicts, attributes) frozen."""
+    if isinstance(value, ct.StateSpace):
+        attrs = {k: _freeze(v) for k, v in vars(value).items() if k not in ("updfcn", "outfcn")}
+        return _FrozenStateSpace(type(value), attrs)
+    if isinstance(value, (list, tuple)):
+        return type(value)(_freeze(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _freeze(v) for k, v in value.items()}
+    return value
+
+
+def _thaw(value):
+    if isinstance(value, _FrozenStateSpace):
+        return value.thaw()
+    if isinstance(value, (list, tuple)):
+        return type(value)(_thaw(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _thaw(v) for k, v in value.items()}
+    return value
 
 
 def _same(a, b) -> bool:
