@@ -13,17 +13,39 @@ it takes for ``retrocost list`` to show them.
 
 from __future__ import annotations
 
+import difflib
+import fnmatch
 import importlib
 import pkgutil
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
-
+from ._catalog import CHAPTER_ORDER
 from .checks import Check
 
-__all__ = ["Context", "Outcome", "Check", "Experiment", "experiment", "registry", "get"]
+__all__ = ["Context", "Outcome", "Check", "Table", "Experiment", "experiment", "registry", "get",
+           "OPTIONS", "CHAPTER_TITLES"]
+
+#: The command-line options an experiment may declare (``@experiment(options=...)``).
+OPTIONS = ("runs", "workers", "scheduler")
+
+#: Chapter titles of the dissertation (its table of contents), for the report's headings.
+CHAPTER_TITLES = {
+    "I": "Introduction",
+    "II": "Input reconstruction",
+    "III": "Hammerstein identification",
+    "IV": "Model refinement",
+    "V": "Model refinement: RLC circuit, parameter estimation, thermosphere",
+    "VI": "Subsystem identification: battery SEI film growth",
+    "VII": "Wiener identification",
+    "VIII": "Adaptive state estimation",
+    "IX": "Retrospective cost adaptive control",
+    "X": "Missile autopilot augmentation",
+    "XI": "Adaptive PID control",
+    "XII": "Measured data",
+}
 
 
 @dataclass
@@ -38,7 +60,8 @@ class Context:
         Short run for CI and ``make demo``.
     options : dict
         Extra command-line options (``runs``, ``workers``, ``scheduler``), only
-        those given.
+        those given and only those the experiment declares (``options=`` of
+        `experiment`).
     progress : callable or None
         ``progress(done, total)`` for long inner loops (Monte Carlo).
     cache_dir : pathlib.Path or None
@@ -54,6 +77,7 @@ class Context:
     cache_dir: Path | None = None
 
     def __post_init__(self):
+        import numpy as np          # here, so `retrocost list` can import this package cheaply
         self.rng = np.random.default_rng(self.seed)
 
     def nsteps(self, full: int, quick: int) -> int:
@@ -66,8 +90,47 @@ class Context:
         return default if value is None else value
 
     def report_progress(self, done: int, total: int) -> None:
+        """Tell the runner's progress bar that `done` of `total` inner steps are finished."""
         if self.progress is not None:
             self.progress(done, total)
+
+
+@dataclass
+class Table:
+    """A table an experiment returns (``Outcome(tables={name: Table(...)})``).
+
+    Written as ``<name>.csv`` and shown as an HTML table in the report. A plain
+    ``(header, rows)`` tuple is accepted too.
+
+    Attributes
+    ----------
+    header : list of str
+        Column names (with units, e.g. ``"median miss (m)"``).
+    rows : list of list
+        Cells: numbers or short strings.
+    title : str
+        Caption shown above the table.
+    per_run : bool
+        One row per Monte Carlo run: the report shows median, 10th/90th
+        percentiles and the count of failed (non-finite) entries of each numeric
+        column, and links the full table (CSV).
+    """
+
+    header: list
+    rows: list
+    title: str = ""
+    per_run: bool = False
+
+    @classmethod
+    def of(cls, value) -> "Table":
+        """`value` as a Table (a Table, or a ``(header, rows)`` / ``(header, rows, title)`` tuple)."""
+        if isinstance(value, cls):
+            return value
+        if isinstance(value, tuple) and len(value) in (2, 3):
+            return cls(list(value[0]), [list(r) for r in value[1]],
+                       *(value[2:] if len(value) == 3 else ()))
+        raise TypeError(f"a table must be a Table or a (header, rows) tuple; got "
+                        f"{type(value).__name__}")
 
 
 @dataclass
@@ -83,19 +146,44 @@ class Outcome:
     notes : str
         A short paragraph shown in the report (settings, caveats).
     checks : list of Check
-        The targets of the headline metrics (`retrocost.experiments.checks`);
-        the runner evaluates them and writes ``checks.json``.
+        Targets computed at run time, evaluated with those declared in the
+        decorator (`experiment`); the runner writes ``checks.json``.
+    tables : dict of str -> Table or (header, rows)
+        Tables for the report, each also written as ``<name>.csv``.
+    captions : dict of str -> str
+        One sentence per figure saying what it shows (the report's alt text and
+        caption); a figure without one is described by its title.
     """
 
     metrics: dict
     figures: dict = field(default_factory=dict)
     notes: str = ""
     checks: list = field(default_factory=list)
+    tables: dict = field(default_factory=dict)
+    captions: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class Experiment:
-    """A registered experiment (see `experiment`)."""
+    """A registered experiment (see `experiment`).
+
+    Attributes
+    ----------
+    name, chapter, title, source : str
+        As given to `experiment`.
+    func : callable
+        ``func(ctx) -> Outcome``.
+    order : int
+        Registration order (orders the report within a chapter).
+    options : tuple of str
+        Command-line options it takes (a subset of `OPTIONS`).
+    checks : tuple of Check
+        The targets declared with it (evaluated after each run).
+    docs : str or None
+        The docs page (file name in ``docs/``) that explains it.
+    not_reproduced : str
+        What of the dissertation it does not reproduce (shown in the report).
+    """
 
     name: str
     func: Callable[[Context], Outcome]
@@ -103,63 +191,151 @@ class Experiment:
     title: str
     source: str
     order: int
+    options: tuple = ()
+    checks: tuple = ()
+    docs: str | None = None
+    not_reproduced: str = ""
 
     def __call__(self, ctx: Context) -> Outcome:
         return self.func(ctx)
+
+    def declared_checks(self, quick: bool) -> list:
+        """The declared checks as they apply to the quick or full form."""
+        return [c.resolved(quick) for c in self.checks]
 
 
 _REGISTRY: dict[str, Experiment] = {}
 _LOADED = False
 
 
-def experiment(name: str, *, chapter: str, title: str, source: str = "reconstructed"):
+def experiment(name: str, *, chapter: str, title: str, source: str = "reconstructed",
+               options=(), checks=(), docs: str | None = None, not_reproduced: str = ""):
     """Register ``run(ctx) -> Outcome`` under `name` (the CLI name).
 
     Parameters
     ----------
     name : str
-        Unique CLI name, lowercase with dashes (``rcac-siso-mp``).
+        Unique CLI name, lowercase with dashes (``rcac-siso-mp``). Written as a
+        string literal, as `chapter` and `title` are: ``retrocost list`` reads
+        them from the source without importing the module.
     chapter : str
         Dissertation chapter, e.g. ``"IX"``; orders the report.
     title : str
         One line for the report.
     source : str
-        Where the settings come from: ``"seed ch. II, Example 2.4.1"``,
+        Where the settings come from: ``"dissertation ch. II, Example 2.4.1"``,
         ``"caption of Fig. 9.4"``, ``"reconstructed"``...
+    options : tuple of str
+        The command-line options it reads with `Context.option` (of `OPTIONS`:
+        ``"runs"``, ``"workers"``, ``"scheduler"``); giving it any other is an error.
+    checks : sequence of Check
+        The targets of its headline metrics: at least one per experiment (a test
+        holds every registered experiment to it). Targets known only at run time
+        go in ``Outcome(checks=...)``.
+    docs : str, optional
+        File name of its page in ``docs/`` (default: the module's ``DOCS_PAGE``).
+    not_reproduced : str, optional
+        What the dissertation reports that this experiment does not reproduce, and
+        why (the report lists it under "not reproduced").
+
+    Examples
+    --------
+    >>> from retrocost.experiments import Check, Context, Outcome, experiment
+    >>> @experiment("demo-square", chapter="XII", title="a square", options=("runs",),
+    ...             checks=[Check("area", "within", 4.0, tolerance=1e-12)])
+    ... def demo(ctx: Context) -> Outcome:
+    ...     return Outcome({"area": 2.0 * 2.0})
     """
+    options = tuple(options)
+    bad = [o for o in options if o not in OPTIONS]
+    if bad:
+        raise ValueError(f"experiment {name!r}: unknown option(s) {bad}; options are {OPTIONS}")
+    checks = tuple(checks)
+    for c in checks:
+        if not isinstance(c, Check):
+            raise TypeError(f"experiment {name!r}: checks must be Check objects; got "
+                            f"{type(c).__name__}")
 
     def register(func):
         if name in _REGISTRY and _REGISTRY[name].func is not func:
             raise RuntimeError(f"experiment {name!r} registered twice")
-        _REGISTRY[name] = Experiment(name, func, chapter, title, source, len(_REGISTRY))
+        page = docs if docs is not None else getattr(
+            sys.modules.get(func.__module__), "DOCS_PAGE", None)
+        _REGISTRY[name] = Experiment(name, func, chapter, title, source, len(_REGISTRY),
+                                     options, checks, page, not_reproduced)
         return func
 
     return register
 
 
-_CHAPTERS = ["I", "II", "III", "IV", "V", "VI", "VII", "VIII", "IX", "X", "XI", "XII"]
+def _module_names() -> list:
+    return sorted(m.name for m in pkgutil.iter_modules(__path__)
+                  if not m.name.startswith("_") and m.name not in ("runner", "checks"))
 
 
 def registry() -> dict[str, Experiment]:
-    """All experiments, ordered by chapter then registration order."""
+    """All experiments, ordered by chapter, then module (file name), then line.
+
+    The same order as the source scan behind ``retrocost list``
+    (`retrocost.experiments._catalog`).
+    """
     global _LOADED
+    modules = _module_names()
     if not _LOADED:
-        for mod in pkgutil.iter_modules(__path__):
-            if not mod.name.startswith("_") and mod.name not in ("runner", "checks"):
-                importlib.import_module(f"{__name__}.{mod.name}")
+        for name in modules:
+            importlib.import_module(f"{__name__}.{name}")
         _LOADED = True
+    rank = {f"{__name__}.{m}": i for i, m in enumerate(modules)}
 
     def key(e: Experiment):
-        ch = _CHAPTERS.index(e.chapter) if e.chapter in _CHAPTERS else len(_CHAPTERS)
-        return (ch, e.order)
+        ch = (CHAPTER_ORDER.index(e.chapter) if e.chapter in CHAPTER_ORDER
+              else len(CHAPTER_ORDER))
+        mod = rank.get(e.func.__module__, len(rank))
+        line = getattr(getattr(e.func, "__code__", None), "co_firstlineno", 0)
+        return (ch, mod, line, e.order)
 
     return {e.name: e for e in sorted(_REGISTRY.values(), key=key)}
 
 
+def unknown_name_message(name: str, names) -> str:
+    """``unknown experiment 'x'; did you mean 'y'?`` (difflib), or the pointer to the list."""
+    names = list(names)
+    close = difflib.get_close_matches(name, names, n=2, cutoff=0.6)
+    hint = (f"did you mean {' or '.join(repr(c) for c in close)}?" if close else
+            f"`retrocost list` shows the {len(names)} known ones")
+    return f"unknown experiment {name!r}; {hint}"
+
+
+def is_pattern(text: str) -> bool:
+    """True if `text` is a shell-style pattern (``*``, ``?``, ``[...]``)."""
+    return any(ch in text for ch in "*?[")
+
+
+def match(patterns, names) -> list:
+    """Names (in `names`' order) matching any of the names or shell patterns in `patterns`.
+
+    Raises `KeyError` (with a "did you mean") for a plain name that is unknown, and
+    for a pattern that matches nothing.
+    """
+    names = list(names)
+    chosen = set()
+    for p in patterns:
+        if is_pattern(p):
+            hits = fnmatch.filter(names, p)
+            if not hits:
+                raise KeyError(f"pattern {p!r} matches no experiment; `retrocost list` "
+                               f"shows the {len(names)} known ones")
+            chosen.update(hits)
+        elif p in names:
+            chosen.add(p)
+        else:
+            raise KeyError(unknown_name_message(p, names))
+    return [n for n in names if n in chosen]
+
+
 def get(name: str) -> Experiment:
-    """The experiment called `name`; `KeyError` with the known names otherwise."""
+    """The experiment called `name`; `KeyError` (with a "did you mean") otherwise."""
     exps = registry()
     if name not in exps:
-        raise KeyError(f"unknown experiment {name!r}; `retrocost list` shows the "
-                       f"{len(exps)} known ones")
+        raise KeyError(unknown_name_message(name, exps))
     return exps[name]

@@ -1,7 +1,7 @@
 """Chapter II: input reconstruction, open loop (FIR partial inverse) and adaptive (RCIR).
 
 The plant, the input and the open-loop frequency sets are transcribed from
-seed section 2.4; the FIR order, the adaptive settings, the minimum-phase
+dissertation section 2.4; the FIR order, the adaptive settings, the minimum-phase
 counterpart plant, the noise and the broadband delay study are reconstructed
 (docs/ch02-input-reconstruction.md). Every experiment runs the baselines on the
 same data: direct model inversion (minimum-phase models only) and the
@@ -23,19 +23,22 @@ from ..methods.estimation.fir_inverse import (_seed_matrices, fir_partial_invers
 from ..methods.estimation.input_reconstruction import (InputReconstructionResult,
                                                        InputReconstructor,
                                                        recon_rel_error_tail)
-from ..plotting import new_figure, plot_bode, plot_table, rms_tail
-from . import Context, Outcome, experiment
+from ..plotting import new_figure, plot_bode, rms_tail
+from . import Check, Context, Outcome, Table, experiment
+from .checks import dissertation, library
 
-# --- transcribed: seed section 2.4 ---------------------------------------------------
+DOCS_PAGE = "ch02-input-reconstruction.md"
+
+# --- transcribed: dissertation section 2.4 ---------------------------------------------------
 INPUT_AMPLITUDES = (0.01, 0.63, 1.3)        # u(k) = 0.01 sin(0.5k) + 0.63 sin(0.7k) + 1.3 sin(0.9k)
 INPUT_FREQS = (0.5, 0.7, 0.9)               # Omega, rad/sample
 OMEGA_SUPERSET = (0.2, 0.5, 0.6, 0.7, 0.9, 1.1)   # Example 2.4.2
 OMEGA_MISMATCH = (0.01, 0.2, 0.75, 0.9, 1.5)      # Example 2.4.3 (the part after the page break)
-SEED_FIT_ERROR = {"exact": 9.66e-12, "superset": 6.57e-4, "mismatch": 0.14}   # ||eps(Omega)||
-SEED_TRANSIENT_PEAK = {"exact": 10.0, "superset": 1e4, "mismatch": 5e3}       # Figs. 2.3, 2.6, 2.9
+DISSERTATION_FIT_ERROR = {"exact": 9.66e-12, "superset": 6.57e-4, "mismatch": 0.14}   # ||eps(Omega)||
+DISSERTATION_TRANSIENT_PEAK = {"exact": 10.0, "superset": 1e4, "mismatch": 5e3}       # Figs. 2.3, 2.6, 2.9
 
 # --- reconstructed settings ------------------------------------------------------------
-N_OPEN = 400              # open-loop record (the seed's plots show 60 and 150 samples)
+N_OPEN = 400              # open-loop record (the dissertation's plots show 60 and 150 samples)
 N_ADAPT = (3000, 1500)    # adaptive records (full, quick)
 NC = 12                   # RCIR order: 2 x 3 harmonics, doubled (noise robustness)
 NF = 6                    # Markov parameters in G_f (the nf scan shows nf >= 4 is needed)
@@ -52,7 +55,7 @@ RTHETA_BROADBAND = 1.0    # a weaker prior: with many taps (nc = l + 8) Rtheta =
 DIVERGED = 1e6            # |u_hat - u| above DIVERGED * RMS(u) counts as divergence
 
 
-def seed_input(n: int) -> np.ndarray:
+def dissertation_input(n: int) -> np.ndarray:
     """The three-tone input of section 2.4, shape (n,)."""
     k = np.arange(n)
     return sum(a * np.sin(w * k) for a, w in zip(INPUT_AMPLITUDES, INPUT_FREQS))
@@ -156,7 +159,7 @@ def _openloop(ctx: Context, key: str, omegas, title: str) -> Outcome:
     ell = 2 * omegas.size                 # the interpolating order (see docs)
     fir = fir_partial_inverse(G, ell, omegas)
     fir_ne = fir_partial_inverse(G, ell, omegas, solver="normal")
-    u = seed_input(N_OPEN)
+    u = dissertation_input(N_OPEN)
     y = _output(G, u)
     u_hat = fir.reconstruct(y)
     z = _output(G, u_hat[:, 0]) - y
@@ -171,6 +174,7 @@ def _openloop(ctx: Context, key: str, omegas, title: str) -> Outcome:
         "recon_rel_error_tail_normal_eq": recon_rel_error_tail(fir_ne.reconstruct(y), u),
         "z_rms_tail": rms_tail(z),
         "transient_peak": float(np.abs(u_hat).max()),
+        "transient_peak_log10": float(np.log10(np.abs(u_hat).max())),
         "beta_max": float(np.abs(fir.beta).max()),
         "phi_condition_number": _phi_condition(G, ell, omegas),
     }
@@ -180,9 +184,9 @@ def _openloop(ctx: Context, key: str, omegas, title: str) -> Outcome:
     # order scan: fit errors and reconstruction error against ell (delay 0)
     orders = np.arange(1, ell + 5)
     scan = np.array([_scan_point(G, int(o), omegas, y, u) for o in orders])
-    # the seed's captions give the transient peaks; which order reproduces them best?
-    metrics["order_closest_to_seed_peak"] = int(
-        orders[np.argmin(np.abs(np.log(scan[:, 3] / SEED_TRANSIENT_PEAK[key])))])
+    # the dissertation's captions give the transient peaks; which order reproduces them best?
+    metrics["order_closest_to_dissertation_peak"] = int(
+        orders[np.argmin(np.abs(np.log(scan[:, 3] / DISSERTATION_TRANSIENT_PEAK[key])))])
     if key == "mismatch":
         metrics["fit_error_input_freqs_min_over_order"] = float(scan[:, 1].min())
         metrics["recon_rel_error_tail_min_over_order"] = float(scan[:, 2].min())
@@ -201,16 +205,16 @@ def _openloop(ctx: Context, key: str, omegas, title: str) -> Outcome:
     ax.semilogy(orders, scan[:, 0], "o-", label=r"$\|\epsilon(\bar\Omega)\|$ (fit set)")
     ax.semilogy(orders, scan[:, 1], "s-", label=r"$\|\epsilon(\Omega)\|$ (input freqs)")
     ax.semilogy(orders, scan[:, 2], "^-", label="recon_rel_error_tail")
-    ax.axhline(SEED_FIT_ERROR[key], color="r", ls="--", lw=0.8, label="seed's reported fit error")
+    ax.axhline(DISSERTATION_FIT_ERROR[key], color="r", ls="--", lw=0.8, label="dissertation's reported fit error")
     ax.semilogy(orders, scan[:, 3], "d-", color="0.5", label=r"transient peak max$|\hat u|$")
-    ax.axhline(SEED_TRANSIENT_PEAK[key], color="0.5", ls="--", lw=0.8,
-               label="seed's transient peak (caption)")
+    ax.axhline(DISSERTATION_TRANSIENT_PEAK[key], color="0.5", ls="--", lw=0.8,
+               label="dissertation's transient peak (caption)")
     ax.axvline(ell, color="k", ls=":", lw=0.8)
     ax.set_xlabel("FIR order ell")
     ax.legend(fontsize="x-small", ncol=2)
     ax.grid(True, alpha=0.3)
     ax.set_title(f"{title}: errors against the FIR order (dotted: ell = 2 l)")
-    rows = [["seed (reported)", "?", SEED_FIT_ERROR[key], "-", "-", f"~{SEED_TRANSIENT_PEAK[key]:g}"],
+    rows = [["dissertation (reported)", "?", DISSERTATION_FIT_ERROR[key], "-", "-", f"~{DISSERTATION_TRANSIENT_PEAK[key]:g}"],
             [f"FIR, lstsq (ell={ell})", 0, metrics["fit_error"], metrics["fit_error_input_freqs"],
              metrics["recon_rel_error_tail"], metrics["transient_peak"]],
             [f"FIR, eq. 2.16 (ell={ell})", 0, metrics["fit_error_normal_eq"],
@@ -218,13 +222,22 @@ def _openloop(ctx: Context, key: str, omegas, title: str) -> Outcome:
              float(np.abs(fir_ne.reconstruct(y)).max())]]
     for r in _baseline_rows(base):
         rows.append([r[0], r[1], "-", "-", r[2], "-"])
-    table = plot_table(rows, ["method", "delay", "||eps(Omega-bar)||", "||eps(Omega)||",
-                              "recon_rel_error_tail", "peak |u_hat|"], title=title)
+    table = Table(["method", "delay (samples)", "||eps(Omega-bar)||", "||eps(Omega)||",
+                   "recon_rel_error_tail", "peak |u_hat|"], rows,
+                  title=f"{_plain(title)}: fit errors and reconstruction, every method")
     notes = (f"Seed plant, seed input, Omega-bar = {list(omegas)}, FIR order ell = 2 l = {ell} "
-             f"(the order is not stated in the seed; see docs). Seed reports ||eps|| = "
-             f"{SEED_FIT_ERROR[key]:g} and a transient of about +-{SEED_TRANSIENT_PEAK[key]:g}.")
-    return Outcome(metrics, {"u_uhat": fig_u, "bode": bode, "order_scan": fig_scan,
-                             "table": table}, notes)
+             f"(the order is not stated in the dissertation; see docs). The dissertation reports ||eps|| = "
+             f"{DISSERTATION_FIT_ERROR[key]:g} and a transient of about +-{DISSERTATION_TRANSIENT_PEAK[key]:g}.")
+    return Outcome(metrics, {"u_uhat": fig_u, "bode": bode, "order_scan": fig_scan}, notes,
+                   tables={"table": table})
+
+
+def _plain(title: str) -> str:
+    """A mathtext title as plain text (for tables and captions)."""
+    for a, b in ((r"$\bar\Omega$", "Omega-bar"), (r"$\Omega$", "Omega"),
+                 (r"\subset", "in"), ("$", "")):
+        title = title.replace(a, b)
+    return title
 
 
 def _phi_condition(G, order, omegas) -> float:
@@ -241,22 +254,52 @@ def _scan_point(G, order, omegas, y, u):
             float(np.abs(u_hat).max()))
 
 
+def _openloop_checks(ex: str, fig_eps: str, fit: float | None, fig_peak: str, peak: float,
+                     order: int, recon: float | None, why: str):
+    """Checks of an open-loop example: the dissertation's fit error and transient peak."""
+    out = [] if fit is None else [
+        Check("fit_error_normal_eq", "<=", fit, source=dissertation(
+            f"Ex. {ex} (text at Fig. {fig_eps})", f"||eps|| = {fit:g} with eq. 2.16"))]
+    out += [
+        Check("transient_peak_log10", "within", float(np.log10(peak)), tolerance=0.5,
+              unit="log10", source=dissertation(
+                  f"Fig. {fig_peak}", f"transient peak approximately ±{peak:g} (same order of "
+                  "magnitude: within a factor 3.2)")),
+        Check("order_closest_to_dissertation_peak", "within", order, tolerance=0,
+              source=library("the order ell = 2 l reproduces the captions' peaks best"))]
+    if recon is not None:
+        out.append(Check("recon_rel_error_tail", "<=", recon, source=library(why)))
+    return out
+
+
 @experiment("ir-openloop-exact", chapter="II", title="FIR partial inverse, Omega-bar = Omega",
-            source="seed ch. II, Example 2.4.1 (FIR order reconstructed)")
+            source="dissertation ch. II, Example 2.4.1 (FIR order reconstructed)",
+            checks=_openloop_checks("2.4.1", "2.2", 9.66e-12, "2.3", 10.0, 6, 1e-11,
+                                    "exact to rounding: cond(Phi) eps = 2.4e-13"))
 def ir_openloop_exact(ctx: Context) -> Outcome:
     return _openloop(ctx, "exact", INPUT_FREQS, r"Ex. 2.4.1, $\bar\Omega = \Omega$")
 
 
 @experiment("ir-openloop-superset", chapter="II",
             title="FIR partial inverse, Omega a subset of Omega-bar",
-            source="seed ch. II, Example 2.4.2 (FIR order reconstructed)")
+            source="dissertation ch. II, Example 2.4.2 (FIR order reconstructed)",
+            checks=_openloop_checks("2.4.2", "2.5", 6.57e-4, "2.6", 1e4, 12, 1e-8,
+                                    "exact to rounding: cond(Phi) eps = 7e-10"))
 def ir_openloop_superset(ctx: Context) -> Outcome:
     return _openloop(ctx, "superset", OMEGA_SUPERSET, r"Ex. 2.4.2, $\Omega \subset \bar\Omega$")
 
 
 @experiment("ir-openloop-mismatch", chapter="II",
             title="FIR partial inverse, Omega not a subset of Omega-bar",
-            source="seed ch. II, Example 2.4.3 (FIR order reconstructed)")
+            source="dissertation ch. II, Example 2.4.3 (FIR order reconstructed)",
+            checks=_openloop_checks("2.4.3", "2.8", None, "2.9", 5e3, 10, None, "")
+            + [Check("fit_error", "<=", 1e-10, source=library(
+                "F interpolates G-dagger at Omega-bar to rounding"))],
+            not_reproduced="the fit error ||eps|| = 0.14 (text at Fig. 2.8) and the small "
+                           "reconstruction error of Figs. 2.9-2.10: with the "
+                           "transcribed Omega-bar, F interpolates G-dagger there but fits G-dagger at the input frequencies only "
+                           "to ||eps(Omega)|| = 2.4 and the reconstruction error is about 115 %; "
+                           "no FIR order does better than 0.71 and 37 % (see the order scan)")
 def ir_openloop_mismatch(ctx: Context) -> Outcome:
     return _openloop(ctx, "mismatch", OMEGA_MISMATCH, r"Ex. 2.4.3, $\Omega$ not in $\bar\Omega$")
 
@@ -279,7 +322,7 @@ def _gf_margin(G, Nf, omegas) -> np.ndarray:
 
 def _adaptive(ctx: Context, G, title: str, *, nf_scan: bool = False) -> Outcome:
     n = ctx.nsteps(*N_ADAPT)
-    u = seed_input(n)
+    u = dissertation_input(n)
     y = _output(G, u)
     ir = _rcir(G)
     res = ir.run(y)
@@ -310,8 +353,8 @@ def _adaptive(ctx: Context, G, title: str, *, nf_scan: bool = False) -> Outcome:
     rows = [[f"RCIR (z, nc={NC})", 0, metrics["recon_rel_error_tail"], "ok"],
             [f"RCIR (y, nc={NC_DELAY})", DELAY, metrics["recon_rel_error_tail_rcir_delay"], "ok"]]
     rows += _baseline_rows(base)
-    figs["table"] = plot_table(rows, ["method", "delay l", "recon_rel_error_tail", "status"],
-                               title=f"{title}, {n} samples")
+    tables = {"table": Table(["method", "delay l (samples)", "recon_rel_error_tail", "status"],
+                             rows, title=f"{title}, {n} samples: every method on the same data")}
     if nf_scan:
         nfs = np.arange(1, 9)
         errs, margins = [], []
@@ -341,32 +384,66 @@ def _adaptive(ctx: Context, G, title: str, *, nf_scan: bool = False) -> Outcome:
         a1.set_title(f"{title}: convergence against nf, and the half-plane margin")
         figs["nf_scan"] = fig
     notes = (f"RCIR: InputReconstructor(nc={NC}, nf={NF}, Rtheta={RTHETA}, regress_on='z', "
-             f"delay=0) (seed eq. 2.17); RCIR-y: nc={NC_DELAY}, regress_on='y', delay={DELAY}. "
+             f"delay=0) (dissertation eq. 2.17); RCIR-y: nc={NC_DELAY}, regress_on='y', delay={DELAY}. "
              f"Baselines on the same data; direct inversion refuses nonminimum-phase models.")
-    return Outcome(metrics, figs, notes)
+    return Outcome(metrics, figs, notes, tables=tables)
 
 
 @experiment("ir-adaptive-nmp", chapter="II",
-            title="adaptive input reconstruction, seed NMP plant, three tones",
-            source="seed ch. II plant and input (sec. 2.4); RCIR settings reconstructed")
+            title="adaptive input reconstruction, dissertation NMP plant, three tones",
+            source="dissertation ch. II plant and input (sec. 2.4); RCIR settings reconstructed",
+            checks=[
+                Check("recon_rel_error_tail", "<=", 0.02, source=library(
+                    "RCIR converges noise free; measured 8.7e-3 full, 8.9e-3 quick")),
+                Check("recon_rel_error_tail_rcir_delay", "<=", 1e-3, source=library(
+                    "the delayed form, l = 10; measured 2.9e-4 full, 3.1e-4 quick")),
+                Check("gf_margin_min", ">", 0.0, source=dissertation(
+                    "Fig. 2.12", "G_f in the admissible half plane Re[G_f/G] > 1/2 at the "
+                    "input frequencies")),
+                Check("nf_scan_margin_agrees", "within", 1, tolerance=0, source=library(
+                    "RCIR converges for exactly the nf whose G_f meets the half-plane "
+                    "condition")),
+                Check("diverged_gdm", "within", 1, tolerance=0, source=library(
+                    "the unbiased minimum-variance baseline cannot invert the NMP zero"))],
+            not_reproduced="the transient peak of about ±4e5 of Fig. 2.14: its RCIR settings "
+                           "are not in the text; ours peaks at about 2.5")
 def ir_adaptive_nmp(ctx: Context) -> Outcome:
-    return _adaptive(ctx, systems.ch2_nmp(), "NMP seed plant", nf_scan=True)
+    return _adaptive(ctx, systems.ch2_nmp(), "NMP plant of the dissertation", nf_scan=True)
 
 
 @experiment("ir-adaptive-mp", chapter="II",
             title="adaptive input reconstruction, minimum-phase counterpart, three tones",
-            source="reconstructed (seed plant with its zero 1.5 reflected to 1/1.5)")
+            source="reconstructed (dissertation plant with its zero 1.5 reflected to 1/1.5)",
+            checks=[
+                Check("recon_rel_error_tail", "<=", 0.03, source=library(
+                    "RCIR converges noise free; measured 1.16e-2 full, 1.27e-2 quick")),
+                Check("recon_rel_error_tail_rcir_delay", "<=", 5e-4, source=library(
+                    "the delayed form, l = 10; measured 1.7e-4 full, 1.8e-4 quick")),
+                Check("recon_rel_error_tail_inversion", "<=", 1e-12, source=library(
+                    "exact inverse of an MP model, noise free: rounding")),
+                Check("recon_rel_error_tail_gdm", "<=", 1e-12, source=library(
+                    "the minimum-variance filter, noise free: rounding"))])
 def ir_adaptive_mp(ctx: Context) -> Outcome:
     return _adaptive(ctx, systems.ch2_mp(), "MP counterpart plant")
 
 
 @experiment("ir-adaptive-noise", chapter="II",
             title="adaptive input reconstruction with measurement noise, several seeds",
-            source="reconstructed (seed plant and input, white noise on y)")
+            source="reconstructed (dissertation plant and input, white noise on y)",
+            options=("runs",),
+            checks=[
+                Check("recon_rel_error_tail", "<=", 0.06, source=library(
+                    "NMP plant, mean over noise seeds; measured 4.0e-2 full, 4.3e-2 quick")),
+                Check("recon_rel_error_tail_rcir_delay", "<=", 0.03, source=library(
+                    "NMP plant, delayed form; measured 2.0e-2 full, 1.7e-2 quick")),
+                Check("mp_recon_rel_error_tail", "<=", 0.05, source=library(
+                    "MP plant; measured 3.1e-2 full, 3.4e-2 quick")),
+                Check("mp_rcir_delay_over_inversion", "<", 0.7, source=library(
+                    "under noise the delayed RCIR beats the exact inverse; measured 0.5, 0.43"))])
 def ir_adaptive_noise(ctx: Context) -> Outcome:
     n = ctx.nsteps(*N_ADAPT)
     runs = int(ctx.option("runs", RUNS[1] if ctx.quick else RUNS[0]))
-    u = seed_input(n)
+    u = dissertation_input(n)
     plants = {"nmp": systems.ch2_nmp(), "mp": systems.ch2_mp()}
     errs: dict = {}
     diverged: dict = {}
@@ -406,8 +483,17 @@ def ir_adaptive_noise(ctx: Context) -> Outcome:
         prefix = "" if pk == "nmp" else "mp_"
         metrics[f"{prefix}diverged_runs_{mk}"] = c
         rows.append([pk.upper(), mk, f"{c} diverged", "-", "-", "-", "-"])
-    figs = {"table": plot_table(rows, ["plant", "method", "runs", "mean", "std", "min", "max"],
-                                title=f"recon_rel_error_tail, noise std {NOISE_STD}, {n} samples")}
+    metrics["mp_rcir_delay_over_inversion"] = (metrics["mp_recon_rel_error_tail_rcir_delay"]
+                                               / metrics["mp_recon_rel_error_tail_inversion"])
+    cols = sorted(errs)
+    per_run = [[i] + [errs[c][i] if i < len(errs[c]) else float("nan") for c in cols]
+               for i in range(runs)]
+    tables = {"table": Table(["plant", "method", "runs", "mean", "std", "min", "max"], rows,
+                               title=f"recon_rel_error_tail, noise std {NOISE_STD}, {n} samples"),
+              "runs": Table(["noise seed"] + [f"{pk.upper()} {mk}" for pk, mk in cols], per_run,
+                            title="recon_rel_error_tail of every run (NaN: diverged)",
+                            per_run=True)}
+    figs = {}
     fig, ax = new_figure(1, 1, height_per_row=3.0)
     labels, data = [], []
     for (pk, mk), v in sorted(errs.items()):
@@ -421,13 +507,22 @@ def ir_adaptive_noise(ctx: Context) -> Outcome:
     figs["spread"] = fig
     figs["u_uhat"] = example["rcir"].plot(u, title="NMP plant, RCIR, noise seed 0, last 100 samples",
                                           window=(n - 100, n))
-    return Outcome(metrics, figs, notes=f"White measurement noise of std {NOISE_STD} on y "
-                                        f"(about 1.6% of its RMS); GDM uses R = {NOISE_STD}^2.")
+    return Outcome(metrics, figs, tables=tables,
+                   notes=f"White measurement noise of std {NOISE_STD} on y (about 1.6% of its "
+                         f"RMS); GDM uses R = {NOISE_STD}^2.")
 
 
 @experiment("ir-adaptive-nmp-delay", chapter="II",
-            title="l-step delayed reconstruction of a broadband input, seed NMP plant",
-            source="reconstructed (seed plant; broadband input; l-delay inversion)")
+            title="l-step delayed reconstruction of a broadband input, dissertation NMP plant",
+            source="reconstructed (dissertation plant; broadband input; l-delay inversion)",
+            checks=[
+                Check("recon_rel_error_tail_delay10", "<=", 0.06, source=library(
+                    "l = 10 on a broadband input; measured 3.0e-2")),
+                Check("recon_rel_error_tail_delay18", "<=", 5e-3, source=library(
+                    "l = 18; measured 1.4e-3 full, 2.0e-3 quick")),
+                Check("log_error_slope_per_delay", "within", -0.405, tolerance=0.05,
+                      unit="per sample of delay", source=library(
+                          "the error decays like 1.5^-l, the NMP zero: slope -ln 1.5"))])
 def ir_adaptive_nmp_delay(ctx: Context) -> Outcome:
     G = systems.ch2_nmp()
     n = ctx.nsteps(*N_ADAPT)
@@ -465,9 +560,9 @@ def ir_adaptive_nmp_delay(ctx: Context) -> Outcome:
     rows += _baseline_rows(base)
     figs = {"error_vs_delay": fig,
             "u_uhat": best.plot(u, title=f"RCIR, regressor y, l = {DELAY}, last 100 samples",
-                                window=(n - 100, n)),
-            "table": plot_table(rows, ["method", "delay l", "recon_rel_error_tail", "status"],
-                                title=f"broadband input, {n} samples")}
-    return Outcome(metrics, figs, notes=f"u = white noise through sqrt(1-a^2)/(1 - a q^-1), "
+                                window=(n - 100, n))}
+    tables = {"table": Table(["method", "delay l (samples)", "recon_rel_error_tail", "status"],
+                             rows, title=f"broadband input, {n} samples: every method")}
+    return Outcome(metrics, figs, tables=tables, notes=f"u = white noise through sqrt(1-a^2)/(1 - a q^-1), "
                                         f"a = {a}; InputReconstructor(nc=l+8, nf={NF}, "
                                         f"regress_on='y', delay=l, Rtheta={RTHETA_BROADBAND}).")

@@ -168,14 +168,14 @@ def _table(m, *methods):
 
 @experiment("hammerstein-saturation", chapter="III",
             title="Hammerstein, saturation, MP linear part: RCO + reconstruction vs Bai 1998",
-            source="method of seed ch. III outline and Figs. 3.2-3.8 (A0 = 5); system reconstructed")
+            source="method of dissertation ch. III outline and Figs. 3.2-3.8 (A0 = 5); system reconstructed")
 def hammerstein_saturation(ctx: Context) -> Outcome:
     return _hammerstein_case(ctx, "saturation", "MP")
 
 
 @experiment("hammerstein-deadzone", chapter="III",
             title="Hammerstein, dead zone, NMP linear part: RCO + reconstruction vs Bai 1998",
-            source="method of seed ch. III outline and Figs. 3.2-3.8 (A0 = 5); system reconstructed")
+            source="method of dissertation ch. III outline and Figs. 3.2-3.8 (A0 = 5); system reconstructed")
 def hammerstein_deadzone(ctx: Context) -> Outcome:
     return _hammerstein_case(ctx, "deadzone", "NMP")
 
@@ -189,7 +189,7 @@ def hammerstein_cubic(ctx: Context) -> Outcome:
 
 @experiment("hammerstein-sign", chapter="III",
             title="Hammerstein, sign (discontinuous), MP linear part",
-            source="method of seed ch. III outline and Figs. 3.2-3.8; system reconstructed")
+            source="method of dissertation ch. III outline and Figs. 3.2-3.8; system reconstructed")
 def hammerstein_sign(ctx: Context) -> Outcome:
     return _hammerstein_case(ctx, "sign", "MP")
 
@@ -264,14 +264,14 @@ def _wiener_case(ctx: Context, nl: str, plant: str) -> Outcome:
 
 @experiment("wiener-saturation", chapter="VII",
             title="Wiener, saturation, NMP linear part: symmetry map + RCO vs PEM",
-            source="method of seed ch. VII outline and Figs. 7.2-7.7 (A0 = 5, nc = 9)")
+            source="method of dissertation ch. VII outline and Figs. 7.2-7.7 (A0 = 5, nc = 9)")
 def wiener_saturation(ctx: Context) -> Outcome:
     return _wiener_case(ctx, "saturation", "NMP")
 
 
 @experiment("wiener-deadzone", chapter="VII",
             title="Wiener, dead zone, MP linear part: symmetry map + RCO vs PEM",
-            source="method of seed ch. VII outline and Figs. 7.2-7.7 (A0 = 5, nc = 9)")
+            source="method of dissertation ch. VII outline and Figs. 7.2-7.7 (A0 = 5, nc = 9)")
 def wiener_deadzone(ctx: Context) -> Outcome:
     return _wiener_case(ctx, "deadzone", "MP")
 
@@ -285,7 +285,7 @@ def wiener_cubic(ctx: Context) -> Outcome:
 
 @experiment("wiener-sign", chapter="VII",
             title="Wiener, sign (discontinuous), NMP linear part",
-            source="method of seed ch. VII outline and Figs. 7.2-7.7; system reconstructed")
+            source="method of dissertation ch. VII outline and Figs. 7.2-7.7; system reconstructed")
 def wiener_sign(ctx: Context) -> Outcome:
     return _wiener_case(ctx, "sign", "NMP")
 

@@ -1,6 +1,6 @@
 """Chapters IV-V, linear examples: retrospective cost model refinement / subsystem identification.
 
-The seed gives only titles and captions (Figs. 4.2-4.11, 5.3-5.9): a
+The dissertation text gives only titles and captions (Figs. 4.2-4.11, 5.3-5.9): a
 spring-mass-damper system with an unknown impedance, a series RLC circuit with
 an uncertain element, SNR and data-length studies, and "static parameter
 estimation" (section 5.5.2). Plants, excitations and settings are

@@ -5,7 +5,7 @@ random process and sensor noise), then estimates its states with the
 adaptive state estimator (`AdaptiveStateEstimator`, no covariances needed)
 and with filterpy's KF or EKF and UKF on the same data, with the true noise
 covariances and with mistuned ones (`_estimation.py`). The example titles
-are the seed's (ch. VIII table of contents and captions of Figs. 8.2-8.17);
+are the dissertation's (ch. VIII table of contents and captions of Figs. 8.2-8.17);
 systems, inputs, noise levels and estimator settings are reconstructed
 (docs/ch08-state-estimation.md).
 """
@@ -24,7 +24,7 @@ from ..systems.vanderpol import VDP_DT
 from . import Context, Outcome, experiment
 from ._estimation import Scenario, compare, harmonic, simulate_truth
 
-# Reconstructed settings (the seed gives only the example titles).
+# Reconstructed settings (the dissertation gives only the example titles).
 SMD_INPUT = (1.0, 0.7)          # unknown force on m1: amplitude N, frequency rad/s
 SMD_SIGMA_U = 0.02              # N, process noise: random forces on both masses
 SMD_SIGMA_Y = 0.01              # m, sensor noise
@@ -108,7 +108,7 @@ _SMD_NAMES = ["q1", "q2", "q1dot", "q2dot"]
 
 @experiment("ase-smd-mp", chapter="VIII",
             title="ASE vs KF/UKF, dual spring-mass-damper, minimum-phase measurement",
-            source="seed ch. VIII Example 1 (title, Fig. 8.2); numbers reconstructed")
+            source="dissertation ch. VIII Example 1 (title, Fig. 8.2); numbers reconstructed")
 def ase_smd_mp(ctx: Context) -> Outcome:
     sys = dual_smd("mp")
     n = ctx.nsteps(4000, quick=1600)
@@ -121,7 +121,7 @@ def ase_smd_mp(ctx: Context) -> Outcome:
 
 @experiment("ase-smd-nmp", chapter="VIII",
             title="ASE vs KF/UKF, dual spring-mass-damper, nonminimum-phase measurement",
-            source="seed ch. VIII Example 2 (title); numbers reconstructed")
+            source="dissertation ch. VIII Example 2 (title); numbers reconstructed")
 def ase_smd_nmp(ctx: Context) -> Outcome:
     sys = dual_smd("nmp")
     n = ctx.nsteps(4000, quick=1600)
@@ -134,7 +134,7 @@ def ase_smd_nmp(ctx: Context) -> Outcome:
 
 @experiment("ase-model-error", chapter="VIII",
             title="ASE vs KF/UKF, dual SMD with a wrong stiffness in the model",
-            source="reconstructed (the seed's claim: the ASE tolerates model error)")
+            source="reconstructed (the dissertation's claim: the ASE tolerates model error)")
 def ase_model_error(ctx: Context) -> Outcome:
     truth = dual_smd("mp")
     wrong = dual_smd("mp", stiffness=(SMD_MODEL_K1 * SMD_STIFFNESS[0], SMD_STIFFNESS[1]))
@@ -151,7 +151,7 @@ _LINK_UNMEASURED = (0, 1, 2, 3)     # only the tip displacement is measured
 
 @experiment("ase-linkage-linear", chapter="VIII",
             title="ASE vs KF/UKF, linearized planar linkage (NMP tip measurement)",
-            source="seed ch. VIII Examples 3-4 (titles, Fig. 8.5); numbers reconstructed")
+            source="dissertation ch. VIII Examples 3-4 (titles, Fig. 8.5); numbers reconstructed")
 def ase_linkage_linear(ctx: Context) -> Outcome:
     link = PlanarLinkage()
     sys = link.linear_model(LINKAGE_DT)
@@ -166,7 +166,7 @@ def ase_linkage_linear(ctx: Context) -> Outcome:
 
 @experiment("ase-linkage-nonlinear", chapter="VIII",
             title="ASE vs EKF/UKF, nonlinear planar linkage",
-            source="seed ch. VIII Example 5 (title, Figs. 8.10-8.11); numbers reconstructed")
+            source="dissertation ch. VIII Example 5 (title, Figs. 8.10-8.11); numbers reconstructed")
 def ase_linkage_nonlinear(ctx: Context) -> Outcome:
     link = PlanarLinkage()
     n = ctx.nsteps(4000, quick=1600)
@@ -197,7 +197,7 @@ def _phase_portrait(sc: Scenario, est: dict):
 
 @experiment("ase-vanderpol", chapter="VIII",
             title="ASE vs EKF/UKF, forced Van der Pol oscillator",
-            source="seed ch. VIII Examples 6-7 (titles, Figs. 8.12-8.17); numbers reconstructed")
+            source="dissertation ch. VIII Examples 6-7 (titles, Figs. 8.12-8.17); numbers reconstructed")
 def ase_vanderpol(ctx: Context) -> Outcome:
     vdp = VanDerPol()
     n = ctx.nsteps(4000, quick=2000)

@@ -16,7 +16,7 @@ from ..simulate import simulate
 from . import Context, Outcome, experiment
 from ._common import ZeroController, control_figure, control_metrics, steps
 
-# Two-step caption settings (seed, list of figures, Figs. 9.3-9.7).
+# Two-step caption settings (dissertation, list of figures, Figs. 9.3-9.7).
 ETA0_NMP = 75.0           # Figs. 9.4, 9.5, 9.6: eta0 = 75
 HTILDE_NMP_ALT = -1.3420  # Fig. 9.5: H~ = -1.3420
 DIST_AMPLITUDE = 0.05     # reconstructed: eta(k) = eta0 z'z scales with |z|^2

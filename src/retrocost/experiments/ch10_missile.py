@@ -1,6 +1,6 @@
 """Chapter X: seeker-guided pitch-plane missile, three-loop autopilot augmented by RCAC.
 
-The seed gives chapter X only by its outline and captions (Figs. 10.1-10.9,
+The dissertation text gives chapter X only by its outline and captions (Figs. 10.1-10.9,
 Tables 10.1-10.4): autopilot vs RCAC with nominal aerodynamics, an
 "oscillation penalty" in the RCAC cost, Cz perturbed by an affine map, Cm
 off-nominal, 50-run Monte Carlo medians with noise on the pitch-rate sensor.

@@ -23,7 +23,7 @@ from ..simulate import simulate
 from . import Context, Outcome, experiment
 from ._common import step_response_metrics, steps
 
-# "in most cases, a single Markov parameter is sufficient" (seed, ch. I outline of ch. XI)
+# "in most cases, a single Markov parameter is sufficient" (dissertation, ch. I outline of ch. XI)
 NF_MARKOV = 1
 MS_BOUND = 2.0            # robustness bound of the baseline tuning (Astrom-Hagglund range 1.4..2)
 SETTLING_BAND = 0.02      # settling within 2% of the step size
@@ -209,7 +209,7 @@ PID_NU = 1.0                     # z / (1 + nu |z|) in every case
 
 @experiment("pid-siso", chapter="XI",
             title="adaptive PID vs fixed PIDs, lightly damped plant, steps",
-            source="reconstructed (seed ch. XI: adaptive PID for setpoint tracking)")
+            source="reconstructed (dissertation ch. XI: adaptive PID for setpoint tracking)")
 def pid_siso(ctx: Context) -> Outcome:
     G = systems.lightly_damped()
     n = ctx.nsteps(3000, quick=1500)
@@ -226,7 +226,7 @@ PID_SAT_RSAT = 100.0
 
 
 @experiment("pid-saturation", chapter="XI", title="adaptive PID under actuator saturation (windup)",
-            source="reconstructed (after seed Fig. 11.3: integrator with windup)")
+            source="reconstructed (after dissertation Fig. 11.3: integrator with windup)")
 def pid_saturation(ctx: Context) -> Outcome:
     G = systems.slow_lag()
     n = ctx.nsteps(3000, quick=1500)
@@ -248,7 +248,7 @@ PID_MIMO_LIMIT = 1.1             # steady |u| <= 1.083 for these commands
 
 
 @experiment("pid-mimo", chapter="XI", title="adaptive MIMO PID, 2x2 coupled plant, saturation",
-            source="plant of the public laboratory code; case after seed Figs. 11.6-11.11")
+            source="plant of the public laboratory code; case after dissertation Figs. 11.6-11.11")
 def pid_mimo(ctx: Context) -> Outcome:
     G = systems.mimo_2x2()
     n = ctx.nsteps(3000, quick=1500)

@@ -19,10 +19,24 @@ import math
 import numbers
 from dataclasses import dataclass
 
-__all__ = ["Check", "OPS", "evaluate_checks", "CheckError"]
+__all__ = ["Check", "OPS", "evaluate_checks", "CheckError", "LIBRARY", "library",
+           "dissertation"]
 
 #: The comparisons a check may use: metric OP target.
 OPS = ("<=", "<", ">=", ">", "within")
+
+#: The source of a target that is a commitment of this library, not a value of the dissertation.
+LIBRARY = "reconstructed: criterion of this library"
+
+
+def library(why: str = "") -> str:
+    """``"reconstructed: criterion of this library (why)"``."""
+    return f"{LIBRARY} ({why})" if why else LIBRARY
+
+
+def dissertation(where: str, what: str = "") -> str:
+    """``"dissertation Fig. 2.3: what"``: a target the dissertation gives."""
+    return f"dissertation {where}" + (f": {what}" if what else "")
 
 
 class CheckError(ValueError):
@@ -47,6 +61,18 @@ class Check:
         Unit of metric and target ("mV", "s", "" for a ratio, "% of the command"...).
     source : str
         Where the target comes from (see the module docstring).
+    target_quick, tolerance_quick : float, optional
+        The target (and tolerance) of the ``--quick`` form where it differs from the
+        full form (shorter records, fewer runs); the source text should say so.
+        `resolved` picks the one of the form that runs.
+
+    Examples
+    --------
+    >>> from retrocost.experiments import Check
+    >>> c = Check("recon_rel_error_tail", "<=", 0.02, target_quick=0.05,
+    ...           source="reconstructed: criterion of this library")
+    >>> c.resolved(quick=True).target, c.passes(0.01)
+    (0.05, True)
     """
 
     metric: str
@@ -55,6 +81,8 @@ class Check:
     tolerance: float | None = None
     unit: str = ""
     source: str = "reconstructed: criterion of this library"
+    target_quick: float | None = None
+    tolerance_quick: float | None = None
 
     def __post_init__(self):
         if not isinstance(self.metric, str) or not self.metric:
@@ -69,9 +97,34 @@ class Check:
             if not _finite(self.tolerance) or self.tolerance < 0:
                 raise CheckError(f"Check({self.metric!r}): op 'within' needs a finite "
                                  f"`tolerance` >= 0; got {self.tolerance!r}.")
-        elif self.tolerance is not None:
+        elif self.tolerance is not None or self.tolerance_quick is not None:
             raise CheckError(f"Check({self.metric!r}): `tolerance` is only for op 'within'; "
                              f"got {self.tolerance!r} with op {self.op!r}.")
+        if self.target_quick is not None and not _finite(self.target_quick):
+            raise CheckError(f"Check({self.metric!r}): `target_quick` must be a finite "
+                             f"number; got {self.target_quick!r}.")
+        if self.tolerance_quick is not None and (not _finite(self.tolerance_quick)
+                                                 or self.tolerance_quick < 0):
+            raise CheckError(f"Check({self.metric!r}): `tolerance_quick` must be a finite "
+                             f"number >= 0; got {self.tolerance_quick!r}.")
+        if not isinstance(self.source, str) or not self.source.strip():
+            raise CheckError(f"Check({self.metric!r}): `source` must say where the target "
+                             f"comes from; got {self.source!r}.")
+
+    def resolved(self, quick: bool) -> "Check":
+        """This check as it applies to the quick (True) or full (False) form."""
+        if not quick or (self.target_quick is None and self.tolerance_quick is None):
+            return Check(self.metric, self.op, self.target, self.tolerance, self.unit,
+                         self.source)
+        target = self.target if self.target_quick is None else self.target_quick
+        tol = self.tolerance if self.tolerance_quick is None else self.tolerance_quick
+        return Check(self.metric, self.op, target, tol, self.unit, self.source)
+
+    def describe(self) -> str:
+        """The target as text: ``<= 0.05``, ``within 9.66e-12 +- 1e-11``."""
+        if self.op == "within":
+            return f"within {_num(self.target)} ± {_num(self.tolerance)}"
+        return f"{self.op} {_num(self.target)}"
 
     def passes(self, value: float) -> bool:
         """True if the measured `value` meets the target."""
@@ -96,19 +149,30 @@ class Check:
         return out
 
 
-def evaluate_checks(name: str, checks, metrics: dict) -> list[dict]:
-    """Evaluate `checks` against `metrics`; the list written to checks.json."""
+def evaluate_checks(name: str, checks, metrics: dict, *, quick: bool = False) -> list[dict]:
+    """Evaluate `checks` against `metrics`; the list written to checks.json.
+
+    Each check is first `Check.resolved` for the form that ran (`quick`).
+    """
     if checks is None:
         return []
     out = []
     for c in checks:
         if not isinstance(c, Check):
             raise CheckError(f"{name}: checks must be Check objects; got {type(c).__name__}")
+        c = c.resolved(quick)
         if c.metric not in metrics:
             raise CheckError(f"{name}: check on {c.metric!r}, which is not a metric "
                              f"(metrics: {', '.join(sorted(metrics))})")
         out.append(c.to_json(metrics[c.metric]))
     return out
+
+
+def _num(x) -> str:
+    x = float(x)
+    if x == 0 or 1e-3 <= abs(x) < 1e5:
+        return f"{x:.6g}"
+    return f"{x:.3g}"
 
 
 def _finite(x) -> bool:
