@@ -20,7 +20,7 @@ import numpy as np
 from filterpy.kalman import (ExtendedKalmanFilter, KalmanFilter, MerweScaledSigmaPoints,
                              UnscentedKalmanFilter)
 
-from ..plotting import new_figure, plot_signals, plot_table, rms_tail
+from ..plotting import new_figure, plot_signals, rms_tail
 
 __all__ = ["MISTUNE_Q", "MISTUNE_R", "TAIL", "Scenario", "harmonic", "simulate_truth",
            "run_kf", "run_ekf", "run_ukf", "run_openloop", "compare", "rmse_unmeasured"]
@@ -208,9 +208,10 @@ class Scenario:
 def compare(sc: Scenario, ase, *, window: int = 150):
     """Run the adaptive estimator, the Kalman baselines and the open loop; metrics and figures.
 
-    Returns (metrics, figures, estimates) with metrics ``rmse_<method>``
+    Returns (metrics, figures, estimates, tables) with metrics ``rmse_<method>``
     (methods ``ase``, ``kf``/``ekf`` and ``ukf`` with suffixes ``_mistuned``
     and ``_inputq``, and ``openloop``) plus ``rmse_ase_over_openloop``,
+    ``rmse_ase_over_kalman`` (against the KF or EKF with the true Q, R),
     ``input_rmse_ase`` (reconstructed input vs the unknown input, same tail).
     """
     n = sc.y.shape[0]
@@ -229,15 +230,15 @@ def compare(sc: Scenario, ase, *, window: int = 150):
     est["openloop"] = run_openloop(sc.model, sc.x0, n)
     metrics = {f"rmse_{name}": rmse_unmeasured(X, sc.x, sc.unmeasured) for name, X in est.items()}
     metrics["rmse_ase_over_openloop"] = metrics["rmse_ase"] / metrics["rmse_openloop"]
+    metrics["rmse_ase_over_kalman"] = metrics["rmse_ase"] / metrics[f"rmse_{kalman}"]
     metrics["input_rmse_ase"] = rms_tail(res.v[:, 0] - sc.w, TAIL)
     metrics["residual_rms_ase"] = rms_tail(res.z, TAIL)
     figures = {
         "states": states_figure(sc, est, kalman, window),
         "errors": errors_figure(sc, est, kalman),
         "input": input_figure(sc, res, window),
-        "rmse_table": rmse_table(sc, metrics, kalman),
     }
-    return metrics, figures, est
+    return metrics, figures, est, {"rmse_table": rmse_table(sc, metrics, kalman)}
 
 
 # -- figures -----------------------------------------------------------------
@@ -296,7 +297,8 @@ def input_figure(sc: Scenario, res, window: int):
 
 
 def rmse_table(sc: Scenario, metrics: dict, kalman: str):
-    """Table figure of every RMSE (unmeasured states, last 50%) and its ratio to the open loop."""
+    """Table of every RMSE (unmeasured states, last 50%) and its ratio to the open loop."""
+    from . import Table
     ol = metrics["rmse_openloop"]
     about = {"ase": "no covariances", "": "true Q, R", "_mistuned": "Q/100, R x100",
              "_inputq": "true Q, R + input as noise", "openloop": "model, no correction"}
@@ -306,5 +308,5 @@ def rmse_table(sc: Scenario, metrics: dict, kalman: str):
             v = metrics[f"rmse_{base}{suffix}"]
             rows.append([base.upper(), about[suffix], v, v / ol])
     rows.append(["open loop", about["openloop"], ol, 1.0])
-    return plot_table(rows, ["method", "covariances", "RMSE", "RMSE / open loop"],
-                      title=sc.title + ": RMSE of the unmeasured states, last 50%")
+    return Table(["method", "covariances", "RMSE", "RMSE / open loop"], rows,
+                 title=sc.title + ": RMSE of the unmeasured states, last 50% of the run")

@@ -21,10 +21,13 @@ from ..methods.identification.harmonic import (fit_percent, frequency_rel_error,
                                                nl_rel_error_scaled_argument,
                                                nl_rel_error_scaled_output)
 from ..methods.identification.wiener import identify_wiener
-from ..plotting import new_figure, plot_signals, plot_table
+from ..plotting import new_figure, plot_signals
 from ..systems.block_structured import HammersteinSystem, WienerSystem, lsim_siso
-from . import Context, Outcome, experiment
+from . import Check, Context, Outcome, Table, experiment
 from ._common import spread_metrics
+from .checks import dissertation, library
+
+DOCS_PAGE = "ch03-ch07-block-structured.md"
 
 A0 = 5.0                  # captions of Figs. 3.7, 3.8, 3.10, 3.12, 7.6-7.24: A0 = 5
 RCO_ORDER_WIENER = 9      # captions of Figs. 7.7-7.25: RCO controller order nc = 9
@@ -108,8 +111,8 @@ def _hammerstein_case(ctx: Context, nl: str, plant: str) -> Outcome:
             "symmetry": res.symmetry.plot(title=r"symmetry error index $\beta(k)$ of $\hat v$"),
             "reconstruction": _recon_figure(res, d),
             "validation": _validation_figure(d["yv"], {"RCO (two-step)": res.predict(d["uv"]),
-                                                       "Bai 1998": bai.predict(d["uv"])}),
-            "comparison": _table(m, ("RCO two-step", ""), ("Bai 1998", "_bai"))}
+                                                       "Bai 1998": bai.predict(d["uv"])})}
+    tables = {"comparison": _table(m, ("RCO two-step", ""), ("Bai 1998", "_bai"))}
     if res.candidates.size > 2:
         figs["candidates"] = _candidates_figure(res, d["H"])
     notes = (f"L = {plant} plant (systems.block_{plant.lower()}), H = {nl}; persistent input "
@@ -120,7 +123,7 @@ def _hammerstein_case(ctx: Context, nl: str, plant: str) -> Outcome:
              f"{np.round(res.candidates, 2).tolist()} with output RMS "
              f"{np.round(res.candidate_rms, 4).tolist()}; chosen {res.shift:.3f}. "
              f"Validation: {NVAL} samples uniform on [-A0, A0], noise free.")
-    return Outcome(m, figs, notes)
+    return Outcome(m, figs, notes, tables=tables)
 
 
 def _recon_figure(res, d):
@@ -162,41 +165,63 @@ def _validation_figure(yv, preds, n=300):
 def _table(m, *methods):
     rows = [[name, m["nl_rel_error" + tag], m["y_fit_percent" + tag], m["lin_rel_error" + tag]]
             for name, tag in methods]
-    return plot_table(rows, ["method", "nl_rel_error", "y_fit_percent", "lin_rel_error"],
-                      title="same data, noise free")
+    return Table(["method", "nl_rel_error", "y_fit_percent (%)", "lin_rel_error"], rows,
+                 title="the two-step method and the baseline on the same noise-free data, "
+                       "validated on fresh data")
+
+
+def _fit_checks(nl, nl_q, fit, fit_q, lin, lin_q, why=""):
+    """nl_rel_error, y_fit_percent and lin_rel_error held near what they measure (full, quick)."""
+    extra = f"; {why}" if why else ""
+    return [
+        Check("nl_rel_error", "<=", nl, target_quick=nl_q, source=library(
+            f"the identified map, scaled; quick form: {nl_q:g}{extra}")),
+        Check("y_fit_percent", ">=", fit, target_quick=fit_q, unit="%", source=library(
+            f"validation fit on fresh data; quick form: {fit_q:g}")),
+        Check("lin_rel_error", "<=", lin, target_quick=lin_q, source=library(
+            f"the identified linear part's frequency response; quick form: {lin_q:g}"))]
 
 
 @experiment("hammerstein-saturation", chapter="III",
             title="Hammerstein, saturation, MP linear part: RCO + reconstruction vs Bai 1998",
-            source="method of dissertation ch. III outline and Figs. 3.2-3.8 (A0 = 5); system reconstructed")
+            source="method of dissertation ch. III outline and Figs. 3.2-3.8 (A0 = 5); system reconstructed",
+            checks=_fit_checks(0.02, 0.03, 96, 96, 0.015, 0.015))
 def hammerstein_saturation(ctx: Context) -> Outcome:
     return _hammerstein_case(ctx, "saturation", "MP")
 
 
 @experiment("hammerstein-deadzone", chapter="III",
             title="Hammerstein, dead zone, NMP linear part: RCO + reconstruction vs Bai 1998",
-            source="method of dissertation ch. III outline and Figs. 3.2-3.8 (A0 = 5); system reconstructed")
+            source="method of dissertation ch. III outline and Figs. 3.2-3.8 (A0 = 5); system reconstructed",
+            checks=_fit_checks(0.012, 0.015, 95, 88, 0.01, 0.015))
 def hammerstein_deadzone(ctx: Context) -> Outcome:
     return _hammerstein_case(ctx, "deadzone", "NMP")
 
 
 @experiment("hammerstein-cubic", chapter="III",
             title="Hammerstein, cubic 0.6(u/2.5+1)^3-1, NMP linear part",
-            source="cubic of Fig. 3.4(a), argument scaled; method of Figs. 3.2-3.8")
+            source="cubic of Fig. 3.4(a), argument scaled; method of Figs. 3.2-3.8",
+            checks=_fit_checks(0.025, 0.005, 85, 85, 0.04, 0.06))
 def hammerstein_cubic(ctx: Context) -> Outcome:
     return _hammerstein_case(ctx, "cubic", "NMP")
 
 
 @experiment("hammerstein-sign", chapter="III",
             title="Hammerstein, sign (discontinuous), MP linear part",
-            source="method of dissertation ch. III outline and Figs. 3.2-3.8; system reconstructed")
+            source="method of dissertation ch. III outline and Figs. 3.2-3.8; system reconstructed",
+            checks=_fit_checks(0.25, 0.25, 78, 78, 0.02, 0.08,
+                               "the jump is smeared over one knot interval"))
 def hammerstein_sign(ctx: Context) -> Outcome:
     return _hammerstein_case(ctx, "sign", "MP")
 
 
 @experiment("hammerstein-square", chapter="III",
             title="Hammerstein, even u^2 (not invertible, pi/2 ambiguity), MP linear part",
-            source="even map of Fig. 3.4(b); candidate shifts as in Fig. 3.8")
+            source="even map of Fig. 3.4(b); candidate shifts as in Fig. 3.8",
+            checks=_fit_checks(0.006, 0.012, 94, 94, 0.03, 0.05) + [
+                Check("points_of_symmetry_per_half_period", "within", 2, tolerance=0,
+                      source=dissertation("Fig. 3.4(b)", "an even map gives v-hat two more "
+                                          "points of symmetry (the pi/2 ambiguity of Fig. 3.8)"))])
 def hammerstein_square(ctx: Context) -> Outcome:
     return _hammerstein_case(ctx, "square", "MP")
 
@@ -250,8 +275,16 @@ def _wiener_case(ctx: Context, nl: str, plant: str) -> Outcome:
             "symmetry": res.symmetry.plot(title=r"symmetry error index $\beta(k)$ of y"),
             "rco": res.linear_run.plot(title="RCO of the linear part with the identified map"),
             "validation": _validation_figure(d["yv"], {"RCO (two-step)": res.predict(d["uv"]),
-                                                       "PEM (scipy)": pem.predict(d["uv"])}),
-            "comparison": _table(m, ("RCO two-step", ""), ("PEM scipy", "_pem"))}
+                                                       "PEM (scipy)": pem.predict(d["uv"])})}
+    tables = {"comparison": _table(m, ("RCO two-step", ""), ("PEM scipy", "_pem"))}
+    # the symmetry step's shift is the phase lag of L at Omega0 (the map comes after L)
+    w0 = 2 * np.pi / PERIOD
+    lag = -float(np.angle(complex(np.asarray(d["G"](np.exp(1j * w0))).ravel()[0]))) / w0
+    lag %= PERIOD / 2                      # the symmetry points repeat every half period
+    m["phase_lag_samples"] = lag
+    checks = [Check("shift_samples", "within", lag, tolerance=0.5, unit="samples",
+                    source=library("the symmetry search finds the phase lag of L at Omega0, "
+                                   "to half a sample"))]
     notes = (f"L = {plant} plant (systems.block_{plant.lower()}), W = {nl}; harmonic A0 = {A0}, "
              f"N0 = {PERIOD}, {d['uh'].size // PERIOD} periods; map on {res.static_map.m} knots; "
              f"RCO nc = {RCO_ORDER_WIENER}, Rtheta = {RCO_ALPHA_WIENER} (caption alpha), "
@@ -259,33 +292,38 @@ def _wiener_case(ctx: Context, nl: str, plant: str) -> Outcome:
              f"{d['sigma']:.3g}^2), {d['u'].size} samples. Validation: {NVAL} fresh samples "
              f"of the same input, noise free. nl_rel_error is measured on the true v range "
              f"+-A0 |L(e^(j Omega0))|.")
-    return Outcome(m, figs, notes)
+    return Outcome(m, figs, notes, checks=checks, tables=tables)
 
 
 @experiment("wiener-saturation", chapter="VII",
             title="Wiener, saturation, NMP linear part: symmetry map + RCO vs PEM",
-            source="method of dissertation ch. VII outline and Figs. 7.2-7.7 (A0 = 5, nc = 9)")
+            source="method of dissertation ch. VII outline and Figs. 7.2-7.7 (A0 = 5, nc = 9)",
+            checks=_fit_checks(0.015, 0.015, 97, 97, 0.015, 0.015))
 def wiener_saturation(ctx: Context) -> Outcome:
     return _wiener_case(ctx, "saturation", "NMP")
 
 
 @experiment("wiener-deadzone", chapter="VII",
             title="Wiener, dead zone, MP linear part: symmetry map + RCO vs PEM",
-            source="method of dissertation ch. VII outline and Figs. 7.2-7.7 (A0 = 5, nc = 9)")
+            source="method of dissertation ch. VII outline and Figs. 7.2-7.7 (A0 = 5, nc = 9)",
+            checks=_fit_checks(0.01, 0.01, 97, 97, 0.003, 0.003))
 def wiener_deadzone(ctx: Context) -> Outcome:
     return _wiener_case(ctx, "deadzone", "MP")
 
 
 @experiment("wiener-cubic", chapter="VII",
             title="Wiener, cubic 0.6(v/2.5+1)^3-1, MP linear part",
-            source="cubic of Fig. 7.2(a), argument scaled; method of Figs. 7.2-7.7")
+            source="cubic of Fig. 7.2(a), argument scaled; method of Figs. 7.2-7.7",
+            checks=_fit_checks(0.004, 0.004, 93, 88, 0.008, 0.008))
 def wiener_cubic(ctx: Context) -> Outcome:
     return _wiener_case(ctx, "cubic", "MP")
 
 
 @experiment("wiener-sign", chapter="VII",
             title="Wiener, sign (discontinuous), NMP linear part",
-            source="method of dissertation ch. VII outline and Figs. 7.2-7.7; system reconstructed")
+            source="method of dissertation ch. VII outline and Figs. 7.2-7.7; system reconstructed",
+            checks=_fit_checks(0.2, 0.2, 35, 35, 0.3, 0.45,
+                               "y only reports the sign of v"))
 def wiener_sign(ctx: Context) -> Outcome:
     return _wiener_case(ctx, "sign", "NMP")
 
@@ -311,9 +349,17 @@ def _monte_carlo(ctx, data_fn, fit_fn, case, base_tag, base_name, kind):
     for name in names:
         for tag in ("", base_tag):
             metrics.update(spread_metrics(name + tag, [r[name + tag] for r in rows]))
+    base_nl = metrics.get(f"nl_rel_error{base_tag}_median")
+    if base_nl:
+        metrics[f"nl_rel_error_median_over{base_tag}"] = metrics["nl_rel_error_median"] / base_nl
     figs = {"spread": _spread_figure(rows, names, base_tag, base_name),
             "maps": _maps_figure(maps, d, kind)}
-    return metrics, figs
+    cols = [n + t for n in names for t in ("", base_tag)]
+    label = {"": "RCO", base_tag: base_name}
+    tables = {"runs": Table(["run"] + [f"{n} ({label[t]})" for n in names for t in ("", base_tag)],
+                            [[i] + [r[c] for c in cols] for i, r in enumerate(rows)],
+                            title=f"every Monte Carlo run ({runs} runs)", per_run=True)}
+    return metrics, figs, tables
 
 
 def _spread_figure(rows, names, base_tag, base_name):
@@ -357,25 +403,49 @@ def _maps_figure(maps, d, kind):
 
 @experiment("hammerstein-montecarlo", chapter="III",
             title="Hammerstein Monte Carlo: saturation, NMP, 5% output noise, RCO vs Bai",
-            source="reconstructed (noise study in the spirit of Fig. 7.13 and 7.28)")
+            source="reconstructed (noise study in the spirit of Fig. 7.13 and 7.28)",
+            options=("runs",),
+            checks=[
+                Check("nl_rel_error_median", "<=", 0.025, source=library(
+                    "median over runs at 5 % output noise; measured 9.4e-3 (50 runs), "
+                    "1.2e-2 (quick, 4 runs)")),
+                Check("nl_rel_error_p90", "<=", 0.03, source=library(
+                    "90th percentile; measured 1.0e-2, 1.4e-2 quick")),
+                Check("y_fit_percent_median", ">=", 95, target_quick=85, unit="%", source=library(
+                    "median validation fit; measured 98.3 (50 runs), 93.7 (quick)")),
+                Check("nl_rel_error_median_over_bai", "<=", 0.8, source=library(
+                    "under output noise the RCO map beats Bai's biased least squares")),
+                Check("nl_rel_error_nonfinite", "<=", 0, unit="runs", source=library(
+                    "no run fails"))])
 def hammerstein_montecarlo(ctx: Context) -> Outcome:
-    metrics, figs = _monte_carlo(ctx, _hammerstein_data, _hammerstein_fit, MC_HAMMERSTEIN,
-                                 "_bai", "Bai 1998", "hammerstein")
+    metrics, figs, tables = _monte_carlo(ctx, _hammerstein_data, _hammerstein_fit,
+                                         MC_HAMMERSTEIN, "_bai", "Bai 1998", "hammerstein")
     notes = (f"H = {MC_HAMMERSTEIN[0]}, L = {MC_HAMMERSTEIN[1]}; independent runs, each with "
              f"fresh inputs and white Gaussian output noise of std {NOISE_FRACTION:.0%} of the "
              "noise-free output's std on both records; validation on noise-free data. "
              "Metrics: median, 10th and 90th percentiles, mean and std over the runs.")
-    return Outcome(metrics, figs, notes)
+    return Outcome(metrics, figs, notes, tables=tables)
 
 
 @experiment("wiener-montecarlo", chapter="VII",
             title="Wiener Monte Carlo: cubic, MP, 5% output noise, RCO vs PEM",
-            source="reconstructed (noise as d3 of Fig. 7.13; runs as Fig. 7.28)")
+            source="reconstructed (noise as d3 of Fig. 7.13; runs as Fig. 7.28)",
+            options=("runs",),
+            checks=[
+                Check("nl_rel_error_median", "<=", 0.025, source=library(
+                    "median over runs at 5 % output noise; measured 9.4e-3 (50 runs), "
+                    "1.2e-2 (quick)")),
+                Check("lin_rel_error_median", "<=", 0.02, target_quick=0.03, source=library(
+                    "median; measured 7.0e-3 (50 runs), 1.2e-2 (quick)")),
+                Check("y_fit_percent_median", ">=", 88, unit="%", source=library(
+                    "median validation fit; measured 93.5 (50 runs), 93.8 (quick)")),
+                Check("nl_rel_error_nonfinite", "<=", 0, unit="runs", source=library(
+                    "no run fails"))])
 def wiener_montecarlo(ctx: Context) -> Outcome:
-    metrics, figs = _monte_carlo(ctx, _wiener_data, _wiener_fit, MC_WIENER, "_pem", "PEM",
-                                 "wiener")
+    metrics, figs, tables = _monte_carlo(ctx, _wiener_data, _wiener_fit, MC_WIENER, "_pem",
+                                         "PEM", "wiener")
     notes = (f"W = {MC_WIENER[0]}, L = {MC_WIENER[1]}; independent runs, each with fresh inputs "
              f"and white Gaussian output noise (d3 of Fig. 7.13) of std {NOISE_FRACTION:.0%} of "
              "the noise-free output's std on both records; validation on noise-free data. "
              "Metrics: median, 10th and 90th percentiles, mean and std over the runs.")
-    return Outcome(metrics, figs, notes)
+    return Outcome(metrics, figs, notes, tables=tables)

@@ -16,10 +16,13 @@ import numpy as np
 from .. import systems
 from ..methods.identification import (ModelRefinement, close_subsystem_loop, output_error_fit,
                                       simulate_ss)
-from ..plotting import new_figure, plot_bode, plot_signals, plot_table
+from ..plotting import new_figure, plot_bode, plot_signals
 from ..systems.refinement import RLC_VALUES, SDOF_VALUES
-from . import Context, Outcome, experiment
+from . import Check, Context, Outcome, Table, experiment
 from ._common import map_runs
+from .checks import library
+
+DOCS_PAGE = "ch04-model-refinement.md"
 
 # --- settings (reconstructed; docs/ch04-model-refinement.md) ----------------------
 SMD_NF = 40              # Markov parameters of the known model from v to y in G_f
@@ -95,7 +98,20 @@ def _subsystem_validation(mr, case, thetas: dict, rng, truth=None):
 
 @experiment("mr-smd-impedance", chapter="IV",
             title="subsystem identification: SMD chain with an unknown spring-damper impedance",
-            source="captions of Figs. 4.2, 4.3, 5.3, 5.4; plant and settings reconstructed")
+            source="captions of Figs. 4.2, 4.3, 5.3, 5.4; plant and settings reconstructed",
+            checks=[
+                Check("param_rel_error", "<=", 1e-4, target_quick=4e-3, source=library(
+                    "H2 error of the identified impedance; measured 2.2e-5 full, 1.5e-3 quick "
+                    "(6000 samples)")),
+                Check("param_rel_error_engine", "<=", 1e-7, target_quick=5e-5, source=library(
+                    "the in-loop estimate; measured 3.4e-8 full, 1.5e-5 quick")),
+                Check("y_rms_error_refined", "<=", 3e-6, target_quick=2e-4, unit="m",
+                      source=library("validation on fresh data; measured 8.2e-7 full, 7.6e-5 "
+                                     "quick, initial model 0.24-0.31")),
+                Check("param_rel_error_oe", "<=", 1e-10, source=library(
+                    "the output-error baseline is exact noise free (rounding)")),
+                Check("param_rel_error_ct_truth", "<=", 0.1, source=library(
+                    "data of the continuous-time chain: the sampling bias stays small"))])
 def mr_smd_impedance(ctx: Context) -> Outcome:
     case = systems.smd_chain_maxwell()
     truth = close_subsystem_loop(case.model, case.subsystem, **case.indices)
@@ -156,7 +172,15 @@ def mr_smd_impedance(ctx: Context) -> Outcome:
 
 @experiment("mr-rlc", chapter="V",
             title="RLC circuit with an unknown capacitance (static subsystem)",
-            source="captions of Figs. 5.5-5.7; values and settings reconstructed")
+            source="captions of Figs. 5.5-5.7; values and settings reconstructed",
+            checks=[
+                Check("param_rel_error", "<=", 1e-3, target_quick=3e-3, source=library(
+                    "relative error of C; measured 3.5e-4 full, 1.3e-3 quick (2000 samples)")),
+                Check("y_rms_error_refined", "<=", 1.5e-4, target_quick=5e-4, unit="V",
+                      source=library("validation on fresh data; measured 5.9e-5 full, 1.9e-4 "
+                                     "quick, initial model 0.05-0.06")),
+                Check("param_rel_error_ct_truth", "<=", 0.01, source=library(
+                    "data of the continuous-time circuit; measured 3.8e-3 full, 2.9e-3 quick"))])
 def mr_rlc(ctx: Context) -> Outcome:
     case = systems.rlc_series()
     C, C0 = case.truth_params["C"], case.truth_params["C0"]
@@ -209,8 +233,16 @@ def mr_rlc(ctx: Context) -> Outcome:
 
 @experiment("mr-parameter-estimation", chapter="V",
             title="static parameter estimation: nc = 0 with an integrator, G_f = 1",
-            source="section 5.5.2 title; ALGORITHMS.md (retrospective cost parameter "
-                   "estimation); plant reconstructed")
+            source="section 5.5.2 title (retrospective cost parameter estimation); plant "
+                   "reconstructed",
+            checks=[
+                Check("param_rel_error", "<=", 1e-9, target_quick=4e-5, source=library(
+                    "relative error of the compliance; measured 2.7e-10 full, 1.4e-5 quick")),
+                Check("steps_to_5pct", "<=", 450, unit="samples", source=library(
+                    "samples until within 5 %; measured 222")),
+                Check("y_rms_error_refined", "<=", 5e-10, target_quick=2e-5, unit="m",
+                      source=library("validation on fresh data; measured 1.5e-10 full, 7.5e-6 "
+                                     "quick, initial model 0.52"))])
 def mr_parameter_estimation(ctx: Context) -> Outcome:
     mc = systems.sdof_compliance()
     s_true, (s_lo, s_hi) = SDOF_VALUES["s"], SDOF_VALUES["s_range"]
@@ -306,7 +338,20 @@ def _noise_run(item):
 
 @experiment("mr-noise", chapter="IV",
             title="SMD impedance identification with measurement noise: Monte Carlo, SNR, data length",
-            source="captions of Figs. 4.4-4.9; noise levels and seeds reconstructed")
+            source="captions of Figs. 4.4-4.9; noise levels and seeds reconstructed",
+            options=("runs", "workers", "scheduler"),
+            checks=[
+                Check("param_rel_error_mean", "<=", 0.03, target_quick=0.04, source=library(
+                    "mean over seeds at SNR 20 dB; measured 1.0e-2 (20 seeds), 1.6e-2 (quick, "
+                    "3 seeds)")),
+                Check("param_rel_error_median", "<=", 0.02, target_quick=0.03, source=library(
+                    "median at 20 dB; measured 7.3e-3, 1.3e-2 quick")),
+                Check("param_rel_error_snr30_mean", "<=", 0.01, target_quick=0.012,
+                      source=library("at 30 dB: the error falls with the noise; measured "
+                                     "3.2e-3, 5.0e-3 quick")),
+                Check("y_rms_error_refined_mean", "<=", 3e-3, unit="m", source=library(
+                    "validation against the noise-free truth; measured 1.1e-3, 1.2e-3 quick; "
+                    "initial model 0.25"))])
 def mr_noise(ctx: Context) -> Outcome:
     runs = int(ctx.option("runs", ctx.nsteps(*NOISE_RUNS)))
     n = ctx.nsteps(*NOISE_STEPS)
@@ -369,17 +414,22 @@ def mr_noise(ctx: Context) -> Outcome:
     ax.set_xlabel("SNR")
     ax.grid(True, alpha=0.3)
     ax.set_title("frequency-response error of the identified subsystem vs SNR")
-    rows = [[f"{db:g} dB", m[f"param_rel_error_snr{db:g}_mean"],
+    rows = [[f"RCMR, {db:g} dB", m[f"param_rel_error_snr{db:g}_mean"],
              m[f"param_rel_error_snr{db:g}_std"]] for db in levels]
-    rows.append(["OE fit, " + f"{NOISE_SNR_DB:g} dB", m["param_rel_error_oe_mean"],
+    rows.append(["output-error fit, " + f"{NOISE_SNR_DB:g} dB", m["param_rel_error_oe_mean"],
                  m["param_rel_error_oe_std"]])
-    figs = {"bode_runs": fig, "snr_spread": fig2,
-            "table": plot_table(rows, ["case", "mean", "std"],
-                                title="param_rel_error over seeds")}
+    figs = {"bode_runs": fig, "snr_spread": fig2}
+    keys = ["param_rel_error", "param_rel_error_oe", "y_rms_error_refined",
+            "y_rms_error_refined_oe"]
+    tables = {"table": Table(["case", "mean", "std"], rows,
+                             title="param_rel_error over seeds, by SNR"),
+              "runs": Table(["run"] + [k + (" (m)" if k.startswith("y_") else "") for k in keys],
+                            [[i] + [o[k] for k in keys] for i, o in enumerate(head)],
+                            title=f"every run at SNR {NOISE_SNR_DB:g} dB", per_run=True)}
     notes = (f"{runs} seeds per SNR level (noise std = signal std x 10^(-SNR/20) on each "
              f"position), {n} samples; output-error baseline at {NOISE_SNR_DB:g} dB. Validation "
              "errors are against the noise-free truth on fresh data.")
-    return Outcome(m, figs, notes)
+    return Outcome(m, figs, notes, tables=tables)
 
 
 # --- figures ------------------------------------------------------------------------

@@ -24,7 +24,13 @@ from ..methods.corrected_model import CorrectedModel
 from ..plotting import new_figure, plot_signals
 from ..systems.thermosphere import (A_CONDUCTIVITY_RANGE, A_TRUE, DAY, ParameterMap,
                                     ThermosphereColumn)
-from . import Context, Outcome, experiment
+from . import Check, Context, Outcome, experiment
+from .checks import dissertation, library
+
+DOCS_PAGE = "ch05-thermosphere.md"
+#: Figs. 5.12, 5.13: "the estimates converge to a neighborhood of the true value within about
+#: 0.6 x 10^5 data points"; at this experiment's 60 s samples that is 41.7 days.
+DISSERTATION_SETTLE_DAYS = 0.6e5 * 60.0 / 86400.0
 
 # -- the twin experiment (captions of Figs. 5.10-5.17 where they say, else reconstructed) --
 TRUTH = {"A": A_TRUE, "no_factor": 1.0}   # Fig. 5.12: true A = mean of the uncertainty range
@@ -375,19 +381,34 @@ def _case(ctx: Context, estimate, measurements, title: str) -> Outcome:
     meas = ", ".join(f"{k} at {a:g} km" for k, a in measurements)
     c = np.array([GF_SAMPLES[kind] for kind, _ in measurements])
     start = ", ".join(f"{p} = {START[p]:.3g} (truth {TRUTH[p]:.3g})" for p in run.names)
+    S = run.Nf[0] / c[:, None]
+    S_text = "; ".join("[" + ", ".join(f"{x:.4g}" for x in row) + "]" for row in S)
+    units = ", ".join(f"{p}: {u:.3g}" for p, u in zip(run.names, pmap_scale(run)))
+    bounds = ", ".join(f"{p} in [{BOUNDS[p][0]:g}, {BOUNDS[p][1]:g}]" for p in run.names)
     notes = (f"Twin experiment, {metrics['days']:g} days of 60 s samples (2 s implicit model "
              f"steps) after a {SPINUP_DAYS}-day spin-up; measured: {meas}; model starts with "
              f"{start}; G_f N1 = diag(c) S with the model's day-mean sensitivity S = "
-             f"{np.array2string(run.Nf[0] / c[:, None], precision=4)} per unit v "
-             f"(v in units of {dict(zip(run.names, pmap_scale(run)))}) and c = {c}; bounds "
-             f"{ {p: BOUNDS[p] for p in run.names} }. Temperature errors on the "
-             f"{int(run.unmeasured.sum())} unmeasured levels, last {TAIL:.0%} of the run.")
+             f"{S_text} (rows: measurements) per unit v (units of v: {units}) and c = "
+             f"{', '.join(f'{x:g}' for x in c)} samples; bounds {bounds}. Temperature errors "
+             f"on the {int(run.unmeasured.sum())} unmeasured levels, last {TAIL:.0%} of the run.")
     return Outcome(metrics, figures, notes)
 
 
 @experiment("thermo-conductivity", chapter="V",
             title="RCMR estimate of the thermal conductivity coefficient A from density at 407 km",
-            source="captions of Figs. 5.10-5.12, 5.16; column reconstructed")
+            source="captions of Figs. 5.10-5.12, 5.16; column reconstructed",
+            checks=[
+                Check("param_rel_error_end", "<=", 1e-9, target_quick=3e-5, source=library(
+                    "the twin's model structure is exact: measured 5e-14 after 12 days, "
+                    "1.1e-5 after 3 (quick)")),
+                Check("T_rms_error_refined", "<=", 1e-5, target_quick=0.15, unit="K",
+                      source=library("unmeasured levels, last quarter; measured 4.9e-9 full, "
+                                     "0.052 quick; initial model 305-323 K")),
+                Check("param_settle_days", "<=", 1.5, unit="days", source=library(
+                    "within 5 % from then on; measured 0.77")),
+                Check("param_settle_days", "<=", DISSERTATION_SETTLE_DAYS, unit="days",
+                      source=dissertation("Fig. 5.12", "converges within about 0.6e5 samples "
+                                          "(41.7 days of 60 s samples)"))])
 def thermo_conductivity(ctx: Context) -> Outcome:
     out = _case(ctx, ("A",), (("rho", RHO_ALTITUDE_KM),),
                 "conductivity A from density at 407 km")
@@ -399,7 +420,16 @@ def thermo_conductivity(ctx: Context) -> Outcome:
 
 @experiment("thermo-no-cooling", chapter="V",
             title="RCMR estimate of the NO-cooling factor from density at 407 km",
-            source="captions of Figs. 5.15-5.17; column reconstructed")
+            source="captions of Figs. 5.15-5.17; column reconstructed",
+            checks=[
+                Check("param_rel_error_end", "<=", 1e-5, target_quick=0.05, source=library(
+                    "f_NO is weakly observable in density: measured 1.2e-7 after 12 days, "
+                    "1.8e-2 after 3 (quick)")),
+                Check("T_rms_error_refined", "<=", 1e-3, target_quick=5.0, unit="K",
+                      source=library("unmeasured levels, last quarter; measured 2.6e-4 full, "
+                                     "1.8 quick; initial model 48-49 K")),
+                Check("param_settle_days", "<=", 4.0, unit="days", source=library(
+                    "within 5 % from then on; measured 2.0"))])
 def thermo_no_cooling(ctx: Context) -> Outcome:
     return _case(ctx, ("no_factor",), (("rho", RHO_ALTITUDE_KM),),
                  "NO cooling factor from density at 407 km")
@@ -408,7 +438,19 @@ def thermo_no_cooling(ctx: Context) -> Outcome:
 @experiment("thermo-both", chapter="V",
             title="RCMR estimate of A and the NO-cooling factor from density at 407 km and "
                   "T at 125 km",
-            source="captions of Figs. 5.13-5.17; column and second altitude reconstructed")
+            source="captions of Figs. 5.13-5.17; column and second altitude reconstructed",
+            checks=[
+                Check("param_rel_error_end", "<=", 1e-6, target_quick=1e-2, source=library(
+                    "the larger of the two; measured 1.2e-9 after 12 days, 3.1e-3 after 3 "
+                    "(quick)")),
+                Check("T_rms_error_refined", "<=", 1e-3, target_quick=8.0, unit="K",
+                      source=library("unmeasured levels, last quarter; measured 1.9e-5 full, "
+                                     "2.8 quick; initial model 408-420 K")),
+                Check("param_settle_days", "<=", DISSERTATION_SETTLE_DAYS, unit="days",
+                      source=dissertation("Fig. 5.13", "both estimates converge within about "
+                                          "0.6e5 samples (41.7 days of 60 s samples)")),
+                Check("param_settle_days", "<=", 3.5, unit="days", source=library(
+                    "both within 5 % from then on; measured 1.6"))])
 def thermo_both(ctx: Context) -> Outcome:
     return _case(ctx, ("A", "no_factor"),
                  (("rho", RHO_ALTITUDE_KM), ("T", T_LOW_ALTITUDE_KM)),

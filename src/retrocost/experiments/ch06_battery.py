@@ -17,7 +17,10 @@ from ..methods.identification.sei_refinement import SEIFilmRefinement
 from ..plotting import new_figure, plot_signals
 from ..systems import battery_truth
 from ..systems.battery import ReducedCell
-from . import Context, Outcome, experiment
+from . import Check, Context, Outcome, experiment
+from .checks import library
+
+DOCS_PAGE = "ch06-battery.md"
 
 J0_SEI_FACTOR = 3000.0    # accelerated aging: the film must grow measurably in a few cycles
 ID_CRATE = "C/2"
@@ -103,14 +106,32 @@ def _validation_figure(valid, V0, V1, L0, L1, *, title):
     return fig
 
 
+def _battery_checks(j0, j0_q, L, L_q, v, v_q, measured: str):
+    return [
+        Check("param_rel_error", "<=", j0, target_quick=j0_q, source=library(
+            f"relative error of the fitted j0_sei; measured {measured}")),
+        Check("sei_thickness_rel_error_end", "<=", L, target_quick=L_q, source=library(
+            "film thickness at the end of a fresh validation run at another C-rate "
+            "(the study's target: within 10 %)")),
+        Check("v_rms_reduction", ">=", 5.0, source=library(
+            "validation voltage error of the refined model at least 5x below the initial "
+            "model's")),
+        Check("v_rms_error_refined", "<=", v, target_quick=v_q, unit="V", source=library(
+            "validation voltage RMS error of the refined model"))]
+
+
 @experiment("battery-sei", chapter="VI", title="SEI film growth identified from voltage (DFN truth)",
-            source="reconstructed (ch. VI captions); truth PyBaMM DFN + Ramadass2004")
+            source="reconstructed (ch. VI captions); truth PyBaMM DFN + Ramadass2004",
+            checks=_battery_checks(0.1, 0.12, 0.08, 0.1, 1.2e-3, 1.5e-3,
+                                   "4.5e-2 (5 cycles), 6.0e-2 (quick, 3 cycles)"))
 def battery_sei(ctx: Context) -> Outcome:
     return _study(ctx, id_cycles=3 if ctx.quick else 5, val_cycles=2, label="battery-sei")
 
 
 @experiment("battery-sei-long", chapter="VI", title="SEI identification over many cycles",
-            source="reconstructed (ch. VI captions); truth PyBaMM DFN + Ramadass2004")
+            source="reconstructed (ch. VI captions); truth PyBaMM DFN + Ramadass2004",
+            checks=_battery_checks(0.06, 0.1, 0.05, 0.08, 5e-3, 2e-3,
+                                   "2.5e-2 (25 cycles), 4.2e-2 (quick, 6 cycles)"))
 def battery_sei_long(ctx: Context) -> Outcome:
     return _study(ctx, id_cycles=6 if ctx.quick else 25, val_cycles=3 if ctx.quick else 6,
                   label="battery-sei-long")

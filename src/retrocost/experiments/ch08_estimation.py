@@ -21,8 +21,11 @@ from ..systems import PlanarLinkage, VanDerPol, dual_smd
 from ..systems.linkage import LINKAGE_DT
 from ..systems.spring_mass import SMD_DT, SMD_STIFFNESS
 from ..systems.vanderpol import VDP_DT
-from . import Context, Outcome, experiment
+from . import Check, Context, Outcome, experiment
 from ._estimation import Scenario, compare, harmonic, simulate_truth
+from .checks import library
+
+DOCS_PAGE = "ch08-state-estimation.md"
 
 # Reconstructed settings (the dissertation gives only the example titles).
 SMD_INPUT = (1.0, 0.7)          # unknown force on m1: amplitude N, frequency rad/s
@@ -92,15 +95,26 @@ def _nonlinear_scenario(ctx: Context, title, plant, dt, input_, sigma_u, sigma_y
 
 
 def _outcome(sc: Scenario, ase, notes: str, extra_figures=None) -> Outcome:
-    metrics, figures, est = compare(sc, ase)
+    metrics, figures, est, tables = compare(sc, ase)
     if extra_figures:
         figures.update(extra_figures(sc, est))
     sub = ase.subsystem
     settings = (f"ASE: nc={ase.nc}, G_f = first {sub.nf} Markov parameters, Rtheta={ase.Rtheta}, "
                 f"Ru={ase.Ru}, lam={ase.lam} (ltheta={sub.ltheta})")
-    return Outcome(metrics, figures, notes=f"{settings}. {notes} Kalman filters: true Q, R; "
-                                           f"Q/100 and R x100 (mistuned); true Q, R plus the "
-                                           f"unknown input as white noise (inputq).")
+    return Outcome(metrics, figures, tables=tables,
+                   notes=f"{settings}. {notes} Kalman filters: true Q, R; Q/100 and R x100 "
+                         f"(mistuned); true Q, R plus the unknown input as white noise (inputq).")
+
+
+def _ase_checks(rmse, rmse_q, ol, ol_q, kal, kal_q, measured: str, kalman: str = "KF"):
+    """RMSE of the unmeasured states, and against the open loop and the Kalman filter."""
+    return [
+        Check("rmse_ase", "<=", rmse, target_quick=rmse_q, source=library(
+            f"RMSE of the unmeasured states, last 50 %; measured {measured}")),
+        Check("rmse_ase_over_openloop", "<=", ol, target_quick=ol_q, source=library(
+            "the correction removes most of the open-loop model's error")),
+        Check("rmse_ase_over_kalman", "<=", kal, target_quick=kal_q, source=library(
+            f"against the {kalman} with the true Q, R, not told the input"))]
 
 
 _SMD_NAMES = ["q1", "q2", "q1dot", "q2dot"]
@@ -108,7 +122,8 @@ _SMD_NAMES = ["q1", "q2", "q1dot", "q2dot"]
 
 @experiment("ase-smd-mp", chapter="VIII",
             title="ASE vs KF/UKF, dual spring-mass-damper, minimum-phase measurement",
-            source="dissertation ch. VIII Example 1 (title, Fig. 8.2); numbers reconstructed")
+            source="dissertation ch. VIII Example 1 (title, Fig. 8.2); numbers reconstructed",
+            checks=_ase_checks(0.09, 0.09, 0.06, 0.06, 0.3, 0.3, "0.035 full, 0.036 quick"))
 def ase_smd_mp(ctx: Context) -> Outcome:
     sys = dual_smd("mp")
     n = ctx.nsteps(4000, quick=1600)
@@ -121,7 +136,8 @@ def ase_smd_mp(ctx: Context) -> Outcome:
 
 @experiment("ase-smd-nmp", chapter="VIII",
             title="ASE vs KF/UKF, dual spring-mass-damper, nonminimum-phase measurement",
-            source="dissertation ch. VIII Example 2 (title); numbers reconstructed")
+            source="dissertation ch. VIII Example 2 (title); numbers reconstructed",
+            checks=_ase_checks(0.08, 0.13, 0.06, 0.1, 0.2, 0.3, "0.027 full, 0.054 quick"))
 def ase_smd_nmp(ctx: Context) -> Outcome:
     sys = dual_smd("nmp")
     n = ctx.nsteps(4000, quick=1600)
@@ -134,7 +150,8 @@ def ase_smd_nmp(ctx: Context) -> Outcome:
 
 @experiment("ase-model-error", chapter="VIII",
             title="ASE vs KF/UKF, dual SMD with a wrong stiffness in the model",
-            source="reconstructed (the dissertation's claim: the ASE tolerates model error)")
+            source="reconstructed (the dissertation's claim: the ASE tolerates model error)",
+            checks=_ase_checks(0.12, 0.15, 0.08, 0.1, 0.45, 0.5, "0.038 full, 0.055 quick"))
 def ase_model_error(ctx: Context) -> Outcome:
     truth = dual_smd("mp")
     wrong = dual_smd("mp", stiffness=(SMD_MODEL_K1 * SMD_STIFFNESS[0], SMD_STIFFNESS[1]))
@@ -151,7 +168,8 @@ _LINK_UNMEASURED = (0, 1, 2, 3)     # only the tip displacement is measured
 
 @experiment("ase-linkage-linear", chapter="VIII",
             title="ASE vs KF/UKF, linearized planar linkage (NMP tip measurement)",
-            source="dissertation ch. VIII Examples 3-4 (titles, Fig. 8.5); numbers reconstructed")
+            source="dissertation ch. VIII Examples 3-4 (titles, Fig. 8.5); numbers reconstructed",
+            checks=_ase_checks(0.04, 0.04, 0.07, 0.08, 0.3, 0.35, "0.013 full, 0.014 quick"))
 def ase_linkage_linear(ctx: Context) -> Outcome:
     link = PlanarLinkage()
     sys = link.linear_model(LINKAGE_DT)
@@ -166,7 +184,9 @@ def ase_linkage_linear(ctx: Context) -> Outcome:
 
 @experiment("ase-linkage-nonlinear", chapter="VIII",
             title="ASE vs EKF/UKF, nonlinear planar linkage",
-            source="dissertation ch. VIII Example 5 (title, Figs. 8.10-8.11); numbers reconstructed")
+            source="dissertation ch. VIII Example 5 (title, Figs. 8.10-8.11); numbers reconstructed",
+            checks=_ase_checks(0.04, 0.05, 0.08, 0.1, 0.33, 0.4, "0.014 full, 0.019 quick",
+                               "EKF"))
 def ase_linkage_nonlinear(ctx: Context) -> Outcome:
     link = PlanarLinkage()
     n = ctx.nsteps(4000, quick=1600)
@@ -197,7 +217,9 @@ def _phase_portrait(sc: Scenario, est: dict):
 
 @experiment("ase-vanderpol", chapter="VIII",
             title="ASE vs EKF/UKF, forced Van der Pol oscillator",
-            source="dissertation ch. VIII Examples 6-7 (titles, Figs. 8.12-8.17); numbers reconstructed")
+            source="dissertation ch. VIII Examples 6-7 (titles, Figs. 8.12-8.17); numbers reconstructed",
+            checks=_ase_checks(0.25, 0.25, 0.15, 0.2, 0.8, 0.8, "0.104 full, 0.102 quick",
+                               "EKF"))
 def ase_vanderpol(ctx: Context) -> Outcome:
     vdp = VanDerPol()
     n = ctx.nsteps(4000, quick=2000)

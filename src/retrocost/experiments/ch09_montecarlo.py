@@ -19,7 +19,10 @@ from ..core.lti import markov_parameters
 from ..methods.control import RCAC
 from ..plotting import new_figure
 from ..simulate import simulate
-from . import Context, Outcome, experiment
+from . import Check, Context, Outcome, experiment
+from .checks import library
+
+DOCS_PAGE = "ch09-rcac.md"
 from ._common import steps
 
 NOISE_STD = 0.01          # reconstructed: measurement noise, 1% of the command
@@ -30,7 +33,17 @@ N_CHECK = 3               # runs repeated through the streaming loop
 
 @experiment("rcac-mc-noise", chapter="IX",
             title="one-step RCAC, Monte Carlo over noise seeds and plant scaling (batched)",
-            source="reconstructed (plant of the public laboratory code, uncertainty ours)")
+            source="reconstructed (plant of the public laboratory code, uncertainty ours)",
+            options=("runs", "workers"),
+            checks=[
+                Check("completed_fraction", ">=", 1.0, source=library("no run fails")),
+                Check("converged_fraction", ">=", 0.95, source=library(
+                    "runs whose noise-free tail error is below 2 % of the command")),
+                Check("e_rms_tail_median_rel", "<=", 0.009, source=library(
+                    "median tail RMS of y - r without the noise, over the command; measured "
+                    "3.0e-3 quick")),
+                Check("batch_vs_stream_max_abs_diff", "<=", 1e-10, source=library(
+                    "the batch kernel gives the streaming loop's u to rounding"))])
 def rcac_mc_noise(ctx: Context) -> Outcome:
     nruns = int(ctx.option("runs", 16 if ctx.quick else 256))
     n = ctx.nsteps(3000, quick=1200)

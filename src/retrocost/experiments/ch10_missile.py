@@ -21,11 +21,14 @@ import numpy as np
 from ..core.lti import as_discrete_ss
 from ..methods.control.augmentation import RCACAugmentation
 from ..montecarlo import dask_client, monte_carlo
-from ..plotting import new_figure, plot_signals, plot_table
+from ..plotting import new_figure, plot_signals
 from ..systems.missile import (G0, EngagementGeometry, FinActuator, PitchMissile,
                                ProportionalNavigation, ThreeLoopAutopilot, linear_closed_loop,
                                plot_engagements, simulate_engagement)
-from . import Context, Outcome, experiment
+from . import Check, Context, Outcome, Table, experiment
+from .checks import library
+
+DOCS_PAGE = "ch10-missile.md"
 
 # -- the design point and the loops (reconstructed) ------------------------
 TRIM_MACH = 3.0            # benchmark Mach number
@@ -255,7 +258,18 @@ def _nominal_run(index, seedseq, setup):
 
 @experiment("missile-nominal", chapter="X",
             title="missile, nominal aero: autopilot vs RCAC, with/without oscillation penalty",
-            source="captions of Figs. 10.1-10.5, Table 10.2; settings reconstructed")
+            source="captions of Figs. 10.1-10.5, Table 10.2; settings reconstructed",
+            options=("runs",),
+            checks=[
+                Check("miss_rcac", "<=", 0.07, unit="m", source=library(
+                    "the single engagement of Figs. 10.1-10.5; measured 0.022 (autopilot 0.32)")),
+                Check("miss_median_rcac", "<=", 0.08, unit="m", source=library(
+                    "median over the runs of Table 10.2; measured 0.026 (20 runs)")),
+                Check("miss_median_rcac_over_autopilot", "<=", 0.6, source=library(
+                    "the augmentation lowers the autopilot's median miss; measured 0.30")),
+                Check("fin_tv_penalty_over_nopenalty", "<=", 0.95, source=library(
+                    "the oscillation penalty of Figs. 10.4-10.5 lowers the fin activity; "
+                    "measured 0.79"))])
 def missile_nominal(ctx: Context) -> Outcome:
     setup = MissileSetup()
     case = _example_case()
@@ -274,12 +288,18 @@ def missile_nominal(ctx: Context) -> Outcome:
          "fin_tv_rcac_nopenalty": fin_activity(r_np), "runs": runs}
     for j, key in enumerate(("autopilot", "rcac", "rcac_nopenalty")):
         m[f"miss_median_{key}"], m[f"miss_p95_{key}"] = miss_stats(miss[:, j])
-    table = plot_table(
-        [[ctl, m[f"miss_median_{k}"], m[f"miss_p95_{k}"]]
-         for ctl, k in (("autopilot", "autopilot"), ("RCAC, penalty", "rcac"),
-                        ("RCAC, no penalty", "rcac_nopenalty"))],
-        ["controller", "median miss (m)", "95th pct (m)"],
-        title=f"Table 10.2: nominal aerodynamics, {runs} runs")
+    m["miss_median_rcac_over_autopilot"] = m["miss_median_rcac"] / m["miss_median_autopilot"]
+    m["fin_tv_penalty_over_nopenalty"] = m["fin_tv_rcac"] / m["fin_tv_rcac_nopenalty"]
+    tables = {
+        "table10_2": Table(
+            ["controller", "median miss (m)", "95th percentile (m)"],
+            [[ctl, m[f"miss_median_{k}"], m[f"miss_p95_{k}"]]
+             for ctl, k in (("autopilot", "autopilot"), ("RCAC, penalty", "rcac"),
+                            ("RCAC, no penalty", "rcac_nopenalty"))],
+            title=f"Table 10.2: nominal aerodynamics, {runs} runs"),
+        "runs": Table(["run", "autopilot (m)", "RCAC, penalty (m)", "RCAC, no penalty (m)"],
+                      [[i, *row] for i, row in enumerate(miss.tolist())],
+                      title=f"miss distance of every run, nominal aerodynamics", per_run=True)}
     figs = {
         "fig10_1_autopilot": plot_engagements([r_ap], title="Fig. 10.1: autopilot, nominal aero"),
         "fig10_2_rcac_nopenalty": plot_engagements(
@@ -290,9 +310,8 @@ def missile_nominal(ctx: Context) -> Outcome:
         "fig10_5_theta_penalty": theta_figure(r_p, title="Fig. 10.5: theta(k), with penalty"),
         "accel_tracking": tracking_figure([r_ap, r_np, r_p],
                                           title="acceleration tracking, nominal aero"),
-        "table10_2": table,
     }
-    return Outcome(m, figs, notes=(
+    return Outcome(m, figs, tables=tables, notes=(
         f"Single engagement: range {EXAMPLE_CASE['range']:.0f} m, launch angle 4 deg, target "
         f"+300 m pulling 3 g from t = 2.5 s, no sensor noise. Table: {runs} draws of Table "
         f"10.1 (q noise {Q_NOISE_DEG} deg/s), seed {ctx.seed}. Oscillation penalty weight "
@@ -335,7 +354,20 @@ def _perturbed_run(index, seedseq, setup, cases, q_noise_deg):
 
 @experiment("missile-perturbed", chapter="X",
             title="missile, off-nominal Cz (affine) and Cm: autopilot vs RCAC",
-            source="captions of Figs. 10.6-10.8, Tables 10.3-10.4; settings reconstructed")
+            source="captions of Figs. 10.6-10.8, Tables 10.3-10.4; settings reconstructed",
+            options=("runs",),
+            checks=[
+                Check("miss_rcac_example", "<=", 0.2, unit="m", source=library(
+                    "the engagement of Figs. 10.6-10.8 (Cz -> 0.7 Cz + 0.05); measured 0.064 "
+                    "(autopilot 0.94)")),
+                Check("miss_median_rcac", "<=", 0.12, unit="m", source=library(
+                    "median over every run and perturbation of Tables 10.3-10.4; measured "
+                    "0.046 (20 runs)")),
+                Check("miss_median_rcac_over_autopilot", "<=", 0.5, source=library(
+                    "the augmentation lowers the median miss under off-nominal aerodynamics; "
+                    "measured 0.21")),
+                Check("miss_p95_rcac_over_autopilot", "<=", 0.8, source=library(
+                    "and its 95th percentile; measured 0.45"))])
 def missile_perturbed(ctx: Context) -> Outcome:
     setup = MissileSetup()
     case = _example_case()
@@ -372,6 +404,8 @@ def missile_perturbed(ctx: Context) -> Outcome:
     allm = miss.reshape(-1, 2)
     for j, ctl in enumerate(CONTROLLERS):
         m[f"miss_median_{ctl}"], m[f"miss_p95_{ctl}"] = miss_stats(allm[:, j])
+    m["miss_median_rcac_over_autopilot"] = m["miss_median_rcac"] / m["miss_median_autopilot"]
+    m["miss_p95_rcac_over_autopilot"] = m["miss_p95_rcac"] / m["miss_p95_autopilot"]
     header = ["case", "median AP (m)", "median RCAC (m)", "p95 AP (m)", "p95 RCAC (m)"]
     figs = {
         "fig10_6_autopilot_cz": plot_engagements(
@@ -382,12 +416,16 @@ def missile_perturbed(ctx: Context) -> Outcome:
         "fig10_8_theta_cz": theta_figure(sims["rcac"], title="Fig. 10.8: theta(k), Cz perturbed"),
         "accel_tracking": tracking_figure([sims["autopilot"], sims["rcac"]],
                                           title="acceleration tracking, Cz -> 0.7 Cz + 0.05"),
-        "table10_3_cz": plot_table(rows3, header, title=f"Table 10.3: off-nominal Cz, {runs} runs"),
-        "table10_4_cm": plot_table(rows4, header, title=f"Table 10.4: off-nominal Cm, {runs} runs"),
         "cdf": cdf_figure({n: miss[:, i] for i, n in enumerate(names)},
                           title="miss distance CDFs, fixed perturbations"),
     }
-    return Outcome(m, figs, notes=(
+    tables = {
+        "table10_3_cz": Table(header, rows3, title=f"Table 10.3: off-nominal Cz, {runs} runs"),
+        "table10_4_cm": Table(header, rows4, title=f"Table 10.4: off-nominal Cm, {runs} runs"),
+        "runs": Table(["run"] + [f"{n} {c} (m)" for n in names for c in ("AP", "RCAC")],
+                      [[i, *miss[i].ravel().tolist()] for i in range(runs)],
+                      title="miss distance of every run and case", per_run=True)}
+    return Outcome(m, figs, tables=tables, notes=(
         f"Example: Cz -> {case['cz_scale']} Cz + {case['cz_bias']}. Tables: {runs} draws of "
         f"Table 10.1 per case (seed {ctx.seed}); Cm factors on (am, bm, cm, dm, em). RCAC "
         "knows only the nominal linearized closed loop (G_f)."))
@@ -395,7 +433,21 @@ def missile_perturbed(ctx: Context) -> Outcome:
 
 @experiment("missile-mc", chapter="X",
             title="missile Monte Carlo: miss distance of autopilot vs RCAC, four scenarios (Dask)",
-            source="caption of Fig. 10.9, Table 10.1; distributions reconstructed")
+            source="caption of Fig. 10.9, Table 10.1; distributions reconstructed",
+            options=("runs", "workers", "scheduler"),
+            checks=[
+                Check("miss_median_rcac_perturbed", "<=", 0.1, unit="m", source=library(
+                    "median miss under perturbed aerodynamics; measured 0.038 (200 runs), "
+                    "0.032 (quick, 50 runs)")),
+                Check("miss_median_ratio_perturbed", "<=", 0.5, source=library(
+                    "RCAC over the autopilot, perturbed; measured 0.16, 0.18 quick")),
+                Check("miss_p95_ratio_perturbed", "<=", 0.9, source=library(
+                    "95th percentiles, perturbed; measured 0.62, 0.42 quick")),
+                Check("miss_median_ratio_nominal", "<=", 0.6, source=library(
+                    "nominal aerodynamics: the augmentation does not hurt, it helps; "
+                    "measured 0.22, 0.23 quick")),
+                Check("rcac_wins_perturbed", ">=", 0.7, source=library(
+                    "fraction of runs in which RCAC misses less; measured 0.89, 0.86 quick"))])
 def missile_mc(ctx: Context) -> Outcome:
     setup = MissileSetup()
     runs = int(ctx.option("runs", QUICK_RUNS if ctx.quick else FULL_RUNS))
@@ -436,6 +488,9 @@ def missile_mc(ctx: Context) -> Outcome:
         for j, ctl in enumerate(CONTROLLERS):
             m[f"miss_median_{ctl}_{sc}"], m[f"miss_p95_{ctl}_{sc}"] = miss_stats(miss[:, i, j])
         m[f"rcac_wins_{sc}"] = float(np.mean(miss[:, i, 1] < miss[:, i, 0]))
+        m[f"miss_median_ratio_{sc}"] = (m[f"miss_median_rcac_{sc}"]
+                                        / m[f"miss_median_autopilot_{sc}"])
+        m[f"miss_p95_ratio_{sc}"] = m[f"miss_p95_rcac_{sc}"] / m[f"miss_p95_autopilot_{sc}"]
         rows.append([sc, m[f"miss_median_autopilot_{sc}"], m[f"miss_median_rcac_{sc}"],
                      m[f"miss_p95_autopilot_{sc}"], m[f"miss_p95_rcac_{sc}"],
                      m[f"rcac_wins_{sc}"]])
@@ -457,7 +512,7 @@ def missile_mc(ctx: Context) -> Outcome:
     def u(lohi):
         return f"U({lohi[0]:g}, {lohi[1]:g})"
 
-    t101 = plot_table([
+    t101 = Table(["quantity", "value / distribution", "unit, scenario"], [
         ["range", u(RANGE), "m"], ["launch angle", u(LAUNCH_ANGLE_DEG), "deg"],
         ["altitude", f"{TRIM_ALTITUDE:g}", "m"], ["Mach", f"{TRIM_MACH:g}", ""],
         ["target altitude", u(TARGET_ALT), "m above"], ["target speed", f"{TARGET_SPEED:g}", "m/s"],
@@ -467,10 +522,9 @@ def missile_mc(ctx: Context) -> Outcome:
         ["Cz -> s Cz + b", f"s {u(CZ_SCALE)}, b {u(CZ_BIAS)}", "perturbed"],
         ["am..em factors", u(CM_SCALE) + " each", "perturbed"],
         ["actuator omega", u(ACT_OMEGA) + " (nom. 150)", "rad/s"]],
-        ["quantity", "value / distribution", "unit, scenario"],
         title="Table 10.1: Monte Carlo draws")
-    tres = plot_table(rows, ["scenario", "median AP", "median RCAC", "p95 AP", "p95 RCAC",
-                             "RCAC better"], title=f"miss distance (m), {runs} runs")
+    tres = Table(["scenario", "median AP (m)", "median RCAC (m)", "p95 AP (m)", "p95 RCAC (m)",
+                  "fraction of runs RCAC better"], rows, title=f"miss distance, {runs} runs")
     for res_ in samples["perturbed"]:
         res_.label += ", perturbed"
     figs = {
@@ -481,10 +535,13 @@ def missile_mc(ctx: Context) -> Outcome:
                                          title="run 0: nominal (both) and perturbed (RCAC)"),
         "accel_tracking": tracking_figure(samples["perturbed"],
                                           title="run 0, perturbed aerodynamics"),
-        "table10_1": t101,
-        "table_results": tres,
     }
-    return Outcome(m, figs, notes=(
+    tables = {"table10_1": t101, "table_results": tres,
+              "runs": Table(["run"] + [f"{sc} {c} (m)" for sc in SCENARIOS
+                                       for c in ("AP", "RCAC")],
+                            [[i, *miss[i].ravel().tolist()] for i in range(runs)],
+                            title="miss distance of every run and scenario", per_run=True)}
+    return Outcome(m, figs, tables=tables, notes=(
         f"{runs} runs x {len(SCENARIOS)} scenarios x 2 controllers on {res.backend} "
         f"({res.nworkers} worker(s)); run i uses SeedSequence({ctx.seed}, spawn_key=(i,)). "
         f"The q-noise sweep reuses the same draws."))

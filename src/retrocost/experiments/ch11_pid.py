@@ -20,7 +20,10 @@ from ..methods.control import AdaptivePID, FixedPID, pid_max_sensitivity, tune_p
 from ..plotting import new_figure, rms_tail
 from ..results import SimulationResult
 from ..simulate import simulate
-from . import Context, Outcome, experiment
+from . import Check, Context, Outcome, experiment
+from .checks import library
+
+DOCS_PAGE = "ch11-adaptive-pid.md"
 from ._common import step_response_metrics, steps
 
 # "in most cases, a single Markov parameter is sufficient" (dissertation, ch. I outline of ch. XI)
@@ -209,7 +212,14 @@ PID_NU = 1.0                     # z / (1 + nu |z|) in every case
 
 @experiment("pid-siso", chapter="XI",
             title="adaptive PID vs fixed PIDs, lightly damped plant, steps",
-            source="reconstructed (dissertation ch. XI: adaptive PID for setpoint tracking)")
+            source="reconstructed (dissertation ch. XI: adaptive PID for setpoint tracking)",
+            checks=[
+                Check("z_rms_tail_rel_adaptive", "<=", 1e-7, target_quick=8e-5, source=library(
+                    "tail RMS of z over the command; measured 3.8e-8 full, 2.6e-5 quick")),
+                Check("overshoot_percent_adaptive", "<=", 2.0, unit="%", source=library(
+                    "worst step overshoot; measured 5e-4 (the tuned fixed PID: 16 %)")),
+                Check("settling_steps_adaptive", "<=", 300, unit="samples", source=library(
+                    "worst 2 % settling; measured 149-155"))])
 def pid_siso(ctx: Context) -> Outcome:
     G = systems.lightly_damped()
     n = ctx.nsteps(3000, quick=1500)
@@ -226,7 +236,14 @@ PID_SAT_RSAT = 100.0
 
 
 @experiment("pid-saturation", chapter="XI", title="adaptive PID under actuator saturation (windup)",
-            source="reconstructed (after dissertation Fig. 11.3: integrator with windup)")
+            source="reconstructed (after dissertation Fig. 11.3: integrator with windup)",
+            checks=[
+                Check("overshoot_percent_adaptive", "<=", 20.0, unit="%", source=library(
+                    "no windup: measured 10.1 (fixed PID without anti-windup: 29 %)")),
+                Check("u_max_adaptive", "<=", 2.0, source=library(
+                    "the internal control stays near the limit 1; measured 1.19 (fixed PID: 15)")),
+                Check("z_rms_tail_rel_adaptive", "<=", 1e-8, target_quick=3e-5, source=library(
+                    "tail RMS of z over the command; measured 3.0e-9 full, 1.0e-5 quick"))])
 def pid_saturation(ctx: Context) -> Outcome:
     G = systems.slow_lag()
     n = ctx.nsteps(3000, quick=1500)
@@ -248,7 +265,16 @@ PID_MIMO_LIMIT = 1.1             # steady |u| <= 1.083 for these commands
 
 
 @experiment("pid-mimo", chapter="XI", title="adaptive MIMO PID, 2x2 coupled plant, saturation",
-            source="plant of the public laboratory code; case after dissertation Figs. 11.6-11.11")
+            source="plant of the public laboratory code; case after dissertation Figs. 11.6-11.11",
+            checks=[
+                Check("z_rms_tail_rel_adaptive", "<=", 1e-10, source=library(
+                    "exact following at the end: measured 2e-16 full, 3e-12 quick")),
+                Check("overshoot_percent_adaptive_diag", "<=", 2.0, unit="%", source=library(
+                    "decentralized gains; measured 0.014")),
+                Check("overshoot_percent_adaptive", "<=", 45.0, unit="%", source=library(
+                    "full gain matrices overshoot more; measured 30.8 (fixed PID: 6 %)")),
+                Check("settling_steps_adaptive", "<=", 100, unit="samples", source=library(
+                    "worst 2 % settling; measured 42-44"))])
 def pid_mimo(ctx: Context) -> Outcome:
     G = systems.mimo_2x2()
     n = ctx.nsteps(3000, quick=1500)
@@ -273,7 +299,14 @@ PID_CHANGE_LAM = 0.9995                     # forgetting, so the gains can re-ad
 
 @experiment("pid-plant-change", chapter="XI",
             title="adaptive PID, plant gain and pole change mid-run",
-            source="reconstructed")
+            source="reconstructed",
+            checks=[
+                Check("overshoot_percent_after_adaptive", "<=", 10.0, unit="%", source=library(
+                    "after the plant change; measured 3.0 full, 4.5 quick (fixed PID: 60 %)")),
+                Check("settling_steps_after_adaptive", "<=", 60, unit="samples", source=library(
+                    "after the change; measured 23 full, 28 quick")),
+                Check("z_rms_tail_rel_adaptive", "<=", 5e-8, target_quick=8e-6, source=library(
+                    "tail RMS of z over the command; measured 1.7e-8 full, 2.5e-6 quick"))])
 def pid_plant_change(ctx: Context) -> Outcome:
     G1 = systems.slow_lag()
     G2 = systems.slow_lag(**PID_CHANGE_AFTER)
