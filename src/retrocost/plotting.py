@@ -100,3 +100,90 @@ def _fmt(value) -> str:
             return f"{value:.4g}"
         return f"{value:.3e}"
     return str(value)
+
+
+# -- helpers for readable figures ---------------------------------------------------------
+def time_axis(n: int, dt=None):
+    """(t, xlabel): sample times in seconds when the sample time `dt` is known, else samples.
+
+    `dt` None, True or 1 (python-control's "discrete, unspecified") gives samples.
+    """
+    k = np.arange(n, dtype=float)
+    if dt is None or dt is True or (isinstance(dt, (int, float)) and float(dt) in (0.0, 1.0)):
+        return k, "k (samples)"
+    return k * float(dt), "t (s)"
+
+
+def moving_rms(x, window: int) -> np.ndarray:
+    """RMS of `x` over a trailing window of `window` samples (all columns pooled), shape (n,)."""
+    x = np.asarray(x, dtype=float)
+    x2 = (x.reshape(x.shape[0], -1) ** 2).mean(axis=1)
+    window = max(1, min(int(window), x2.size))
+    c = np.concatenate([[0.0], np.cumsum(np.where(np.isfinite(x2), x2, 0.0))])
+    n = np.arange(1, x2.size + 1)
+    lo = np.maximum(n - window, 0)
+    return np.sqrt((c[n] - c[lo]) / (n - lo))
+
+
+def log_ylim(ax, *arrays, skip: int = 0, decades: float | None = None) -> None:
+    """Log-scale y limits that show the data: from robust percentiles, ignoring `skip` samples.
+
+    A single sample at 1e-16 (an exact start) no longer stretches the axis over
+    fifteen decades; `decades` caps the span below the top.
+    """
+    vals = np.concatenate([np.ravel(np.asarray(a, dtype=float)[skip:]) for a in arrays])
+    vals = vals[np.isfinite(vals) & (vals > 0)]
+    if not vals.size:
+        return
+    lo, hi = np.percentile(vals, 0.5), vals.max()
+    if decades is not None:
+        lo = max(lo, hi / 10.0 ** decades)
+    if lo >= hi:
+        lo = hi / 10.0
+    ax.set_ylim(lo / 2.0, hi * 2.0)
+
+
+def legend_outside(ax, **kwargs):
+    """A legend to the right of `ax`, where it cannot hide data."""
+    kw = dict(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small",
+              borderaxespad=0.0, frameon=False)
+    kw.update(kwargs)
+    return ax.legend(**kw)
+
+
+def plot_theta(ax, t, theta, *, labels=None, top: int = 5, ylabel: str = r"$\theta$",
+               legend: bool = True):
+    """Parameter traces theta(k) that a reader can tell apart.
+
+    With at most ``top + 1`` components every trace is drawn and labelled (`labels`,
+    default theta_1, theta_2, ...). With more, the `top` components of largest
+    magnitude are drawn and labelled and the others are shown as one grey band
+    (their minimum to maximum over the components at each sample), labelled with
+    their count. The legend goes to the right of the axes.
+    """
+    theta = np.asarray(theta, dtype=float)
+    if theta.ndim == 1:
+        theta = theta[:, None]
+    n = theta.shape[1]
+    names = list(labels) if labels is not None else [rf"$\theta_{{{i + 1}}}$" for i in range(n)]
+    if n <= top + 1:
+        shown, rest = list(range(n)), []
+    else:
+        with np.errstate(invalid="ignore"):
+            size = np.nanmax(np.abs(theta), axis=0)
+        order = np.argsort(-np.where(np.isfinite(size), size, -1.0))
+        shown, rest = sorted(order[:top].tolist()), sorted(order[top:].tolist())
+    if rest:
+        band = theta[:, rest]
+        with np.errstate(invalid="ignore"):
+            ax.fill_between(t, np.nanmin(band, axis=1), np.nanmax(band, axis=1), color="0.8",
+                            lw=0, label=f"other {len(rest)} components (range)")
+    for i in shown:
+        ax.plot(t, theta[:, i], lw=0.9, label=names[i])
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    if legend:
+        legend_outside(ax, fontsize="x-small")
+    return shown
+
+__all__ += ["time_axis", "moving_rms", "log_ylim", "legend_outside", "plot_theta"]

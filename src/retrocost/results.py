@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .plotting import new_figure, plot_signals
+from .plotting import legend_outside, new_figure, plot_signals, plot_theta
 
 __all__ = ["SimulationResult"]
 
@@ -61,9 +61,10 @@ class SimulationResult:
         if not np.array_equal(self.u, self.u_applied):
             plot_signals(axes[1], t, self.u_applied, label="u applied", style="--")
         if self.theta is not None:
-            plot_signals(axes[2], t, self.theta, label=r"$\theta$", ylabel=r"$\theta$",
-                         legend=False, lw=0.9)
-        axes[-1].set_xlabel("k (samples)" if t.size < 2 or t[1] - t[0] == 1 else "t")
+            plot_theta(axes[2], t, self.theta)
+            for ax in axes[:2]:                # the same width as the theta panel
+                legend_outside(ax, fontsize="x-small")
+        axes[-1].set_xlabel("k (samples)" if t.size < 2 or t[1] - t[0] == 1 else "t (s)")
         if title:
             axes[0].set_title(title)
         return fig

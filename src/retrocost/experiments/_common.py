@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..plotting import new_figure, plot_signals, rms_tail
+from ..plotting import legend_outside, log_ylim, new_figure, plot_signals, plot_theta, rms_tail
 
 __all__ = ["ZeroController", "rms_tail", "steps", "control_figure", "control_metrics",
            "step_response_metrics", "map_runs", "spread_metrics"]
@@ -48,33 +48,45 @@ def control_metrics(res, *, r_size: float | None = None, open_loop=None) -> dict
 
 
 def control_figure(res, *, title: str, w=None, open_loop=None, logz: bool = False):
-    """The chapter IX figure layout: (a) z, (b) theta, (c) u, (d) w or the command."""
+    """The chapter IX figure layout: (a) z, (b) theta, (c) u, (d) w or the command.
+
+    Legends sit to the right of every panel; theta's largest components are
+    labelled and the rest drawn as a band (`retrocost.plotting.plot_theta`).
+    """
     rows = 4 if (w is not None or np.any(res.r)) else 3
-    fig, axes = new_figure(rows, 1, height_per_row=1.8)
+    fig, axes = new_figure(rows, 1, width=7.5, height_per_row=1.8)
     t = res.time
     if logz:
-        axes[0].semilogy(t, np.abs(res.z) + 1e-300, lw=0.8)
-        axes[0].set_ylabel("|z|")
-        axes[0].grid(True, alpha=0.3)
+        z = np.abs(np.asarray(res.z)).reshape(len(t), -1)
+        for j in range(z.shape[1]):
+            axes[0].semilogy(t, np.maximum(z[:, j], 1e-300), lw=0.8,
+                             label="|z|" if z.shape[1] == 1 else f"$|z_{{{j + 1}}}|$")
+        log_ylim(axes[0], z, skip=1, decades=16)
+        axes[0].set_ylabel("(a) |z|")
+        axes[0].grid(True, alpha=0.3, which="both")
     else:
         if open_loop is not None:
             plot_signals(axes[0], t, open_loop.z, label="z open loop", style="-", alpha=0.35,
-                         lw=0.8)
-        plot_signals(axes[0], t, res.z, label="z", ylabel="(a) z", lw=0.9)
+                         lw=0.8, legend=False)
+        plot_signals(axes[0], t, res.z, label="z", ylabel="(a) z", lw=0.9, legend=False)
+    legend_outside(axes[0], fontsize="x-small")
     if res.theta is not None:
-        plot_signals(axes[1], t, res.theta, label=r"$\theta$", ylabel=r"(b) $\theta$",
-                     legend=False, lw=0.8)
-    plot_signals(axes[2], t, res.u, label="u", ylabel="(c) u", lw=0.9)
+        plot_theta(axes[1], t, res.theta, ylabel=r"(b) $\theta$")
+    plot_signals(axes[2], t, res.u, label="u", ylabel="(c) u", lw=0.9, legend=False)
     if not np.array_equal(res.u, res.u_applied):
-        plot_signals(axes[2], t, res.u_applied, label="u applied", style="--", lw=0.9)
+        plot_signals(axes[2], t, res.u_applied, label="u applied", style="--", lw=0.9,
+                     legend=False)
+    legend_outside(axes[2], fontsize="x-small")
     if rows == 4:
         if w is not None:
-            plot_signals(axes[3], t, np.asarray(w)[: len(t)], label="w", ylabel="(d) w", lw=0.8)
+            plot_signals(axes[3], t, np.asarray(w)[: len(t)], label="w", ylabel="(d) w", lw=0.8,
+                         legend=False)
         else:
-            plot_signals(axes[3], t, res.r, label="r", ylabel="(d) r")
-            plot_signals(axes[3], t, res.y, label="y", style="--")
+            plot_signals(axes[3], t, res.r, label="r", ylabel="(d) r, y", legend=False)
+            plot_signals(axes[3], t, res.y, label="y", style="--", legend=False)
+        legend_outside(axes[3], fontsize="x-small")
     axes[-1].set_xlabel("k (samples)")
-    axes[0].set_title(title)
+    axes[0].set_title(title, fontsize="medium")
     return fig
 
 

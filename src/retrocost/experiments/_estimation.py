@@ -20,7 +20,7 @@ import numpy as np
 from filterpy.kalman import (ExtendedKalmanFilter, KalmanFilter, MerweScaledSigmaPoints,
                              UnscentedKalmanFilter)
 
-from ..plotting import new_figure, plot_signals, rms_tail
+from ..plotting import legend_outside, log_ylim, moving_rms, new_figure, rms_tail, time_axis
 
 __all__ = ["MISTUNE_Q", "MISTUNE_R", "TAIL", "Scenario", "harmonic", "simulate_truth",
            "run_kf", "run_ekf", "run_ukf", "run_openloop", "compare", "rmse_unmeasured"]
@@ -242,57 +242,120 @@ def compare(sc: Scenario, ase, *, window: int = 150):
 
 
 # -- figures -----------------------------------------------------------------
+_NAMES = {"ase": "ASE (no covariances)", "kf": "KF, true Q, R", "ekf": "EKF, true Q, R",
+          "ukf": "UKF, true Q, R", "_mistuned": ", Q/100, R x100", "_inputq": " + input as noise",
+          "openloop": "open-loop model"}
+
+
+def method_label(name: str) -> str:
+    """'ekf_inputq' -> 'EKF, true Q, R + input as noise' (the legends' names)."""
+    if name in ("ase", "openloop"):
+        return _NAMES[name]
+    base, _, suffix = name.partition("_")
+    label = f"{base.upper()}, true Q, R"
+    if suffix == "mistuned":
+        label = f"{base.upper()}, Q/100, R x100 (mistuned)"
+    elif suffix == "inputq":
+        label = f"{base.upper()}, true Q, R + input as white noise"
+    return label
+
+
+def state_unit(name: str) -> str:
+    """Unit of a state from its name: q* in m, theta* in rad, *dot per second, else none."""
+    base = name[:-3] if name.endswith("dot") else name
+    unit = "m" if base.startswith("q") else "rad" if base.startswith("theta") else ""
+    if name.endswith("dot"):
+        unit = f"{unit}/s" if unit else "1/s"
+    return unit
+
+
+def _time(sc: Scenario, n: int):
+    return time_axis(n, sc.dt)
+
+
 def states_figure(sc: Scenario, est: dict, kalman: str, window: int):
-    """Each state over the last `window` samples: truth, ASE, the Kalman filters (known Q, R)."""
+    """Each state over the last `window` samples: truth, ASE, the Kalman filter (known Q, R).
+
+    The UKF is drawn only where it differs from the KF/EKF (for a linear model they
+    coincide); the legend sits above the panels.
+    """
     n, nx = sc.x.shape
+    t, xlabel = _time(sc, n)
     k = np.arange(max(0, n - window), n)
     fig, axes = new_figure(nx, 1, height_per_row=1.6)
     axes = np.atleast_1d(axes)
     names = sc.state_names or [f"x{i + 1}" for i in range(nx)]
+    same = np.allclose(est["ukf"][k], est[kalman][k], rtol=1e-6, atol=1e-9)
     for i in range(nx):
         ax = axes[i]
-        plot_signals(ax, k, sc.x[k, i], label="true", lw=1.6, alpha=0.5, legend=False)
-        plot_signals(ax, k, est["ase"][k, i], label="ASE", style="--", lw=1.0, legend=False)
-        plot_signals(ax, k, est[kalman][k, i], label=kalman.upper(), style=":", lw=1.0,
-                     legend=False)
-        plot_signals(ax, k, est["ukf"][k, i], label="UKF", style="-.", lw=0.8, legend=False,
-                     ylabel=names[i] + ("" if i in sc.unmeasured else " (measured)"))
-    axes[0].legend(loc="upper right", fontsize="small", ncol=4)
-    axes[0].set_title(sc.title + ": states and estimates (end of run)")
-    axes[-1].set_xlabel("k (samples)")
+        ax.plot(t[k], sc.x[k, i], "k-", lw=1.8, alpha=0.45, label="true state")
+        ax.plot(t[k], est["ase"][k, i], "C1--", lw=1.1, label=method_label("ase"))
+        ax.plot(t[k], est[kalman][k, i], "C0:", lw=1.3,
+                label=method_label(kalman) + (" (= UKF)" if same else ""))
+        if not same:
+            ax.plot(t[k], est["ukf"][k, i], "C2-.", lw=0.9, label=method_label("ukf"))
+        unit = state_unit(names[i])
+        ax.set_ylabel(names[i] + (f" ({unit})" if unit else "")
+                      + ("" if i in sc.unmeasured else "\n(measured)"))
+        ax.grid(True, alpha=0.3)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize="small",
+               frameon=False)
+    fig.suptitle(sc.title + ": states and estimates, end of the run", fontsize="medium")
+    axes[-1].set_xlabel(xlabel)
     return fig
 
 
 def errors_figure(sc: Scenario, est: dict, kalman: str):
-    """epsilon_k = ||x(k) - xhat(k)|| over the unmeasured states, log scale."""
-    fig, ax = new_figure(1, 1, height_per_row=3.0)
+    """epsilon_k = ||x(k) - xhat(k)|| over the unmeasured states: moving RMS, log scale."""
+    fig, ax = new_figure(1, 1, width=7.5, height_per_row=3.4)
     idx = list(sc.unmeasured)
-    for name in ("openloop", kalman + "_mistuned", kalman, kalman + "_inputq", "ase"):
+    n = sc.x.shape[0]
+    t, xlabel = _time(sc, n)
+    w = max(5, n // 40)
+    curves = []
+    styles = {"openloop": ("0.5", "-", 1.0), kalman + "_mistuned": ("C3", ":", 1.3),
+              kalman: ("C0", "-.", 1.2), kalman + "_inputq": ("C2", "--", 1.2),
+              "ase": ("C1", "-", 1.8)}
+    for name, (color, ls, lw) in styles.items():
         e = np.linalg.norm(est[name][:, idx] - sc.x[:, idx], axis=1)
-        ax.semilogy(e + 1e-12, lw=0.7 if name != "ase" else 1.0, label=name,
-                    alpha=0.9 if name == "ase" else 0.6)
-    ax.set_ylabel(r"$\epsilon_k$ (unmeasured states)")
-    ax.set_xlabel("k (samples)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", ncol=3)
-    ax.set_title(sc.title + ": estimation error")
+        r = moving_rms(e, w)
+        curves.append(r)
+        ax.semilogy(t, np.maximum(r, 1e-12), color=color, ls=ls, lw=lw, label=method_label(name))
+    log_ylim(ax, *curves, skip=w)
+    ax.set_ylabel(r"$\epsilon_k$, RMS over " + f"{w} samples")
+    ax.set_xlabel(xlabel)
+    ax.grid(True, alpha=0.3, which="both")
+    legend_outside(ax, fontsize="x-small")
+    ax.set_title(sc.title + ": error of the unmeasured states", fontsize="medium")
     return fig
 
 
 def input_figure(sc: Scenario, res, window: int):
     """Unknown input and its reconstruction v (whole run and end), and the residual z."""
     n = sc.y.shape[0]
-    fig, axes = new_figure(3, 1, height_per_row=1.8, sharex=False)
-    t = res.time
-    plot_signals(axes[0], t, sc.w, label="unknown input", lw=1.0, alpha=0.6)
-    plot_signals(axes[0], t, res.v, label="v (ASE)", style="--", lw=0.8, ylabel="input")
+    t, xlabel = _time(sc, n)
+    fig, axes = new_figure(3, 1, height_per_row=1.9, sharex=False)
+    axes[0].plot(t, sc.w, "k-", lw=1.0, alpha=0.5, label="unknown input")
+    axes[0].plot(t, res.v[:, 0], "C1--", lw=0.8, label="v (ASE)")
+    axes[0].set_ylabel("input")
+    axes[0].grid(True, alpha=0.3)
+    legend_outside(axes[0], fontsize="x-small")
     k = np.arange(max(0, n - window), n)
-    plot_signals(axes[1], k, sc.w[k], label="unknown input", lw=1.4, alpha=0.6, legend=False)
-    plot_signals(axes[1], k, res.v[k], label="v (ASE)", style="--", lw=1.0,
-                 ylabel="input (end)", legend=False)
-    plot_signals(axes[2], t, res.z, label="z", ylabel=r"$z = \hat y - y$", lw=0.7)
-    axes[2].set_xlabel("k (samples)")
-    axes[0].set_title(sc.title + ": input reconstruction")
+    axes[1].plot(t[k], sc.w[k], "k-", lw=1.6, alpha=0.5, label="unknown input")
+    axes[1].plot(t[k], res.v[k, 0], "C1--", lw=1.1, label="v (ASE)")
+    axes[1].set_ylabel("input (end)")
+    axes[1].grid(True, alpha=0.3)
+    legend_outside(axes[1], fontsize="x-small")
+    w = max(5, n // 40)
+    axes[2].plot(t, np.asarray(res.z).reshape(n, -1)[:, 0], lw=0.4, color="0.65", label="z")
+    axes[2].plot(t, moving_rms(res.z, w), "C0", lw=1.3, label=f"RMS of z over {w} samples")
+    axes[2].set_ylabel(r"$z = \hat y - y$")
+    axes[2].grid(True, alpha=0.3)
+    legend_outside(axes[2], fontsize="x-small")
+    for ax in axes:
+        ax.set_xlabel(xlabel)
+    fig.suptitle(sc.title + ": input reconstruction", fontsize="medium")
     return fig
 
 

@@ -23,7 +23,7 @@ from ..methods.estimation.fir_inverse import (_seed_matrices, fir_partial_invers
 from ..methods.estimation.input_reconstruction import (InputReconstructionResult,
                                                        InputReconstructor,
                                                        recon_rel_error_tail)
-from ..plotting import new_figure, plot_bode, rms_tail
+from ..plotting import legend_outside, log_ylim, moving_rms, new_figure, plot_bode, rms_tail
 from . import Check, Context, Outcome, Table, experiment
 from .checks import dissertation, library
 
@@ -134,21 +134,29 @@ def _baseline_rows(base: dict) -> list:
 
 
 def _error_figure(results: dict, u, title: str):
-    """|u_hat(k) - u(k - l)| of every method on one log-scale axis."""
-    fig, ax = new_figure(1, 1, height_per_row=3.0)
+    """|u_hat(k) - u(k - l)| of every method on one log-scale axis (moving RMS)."""
+    fig, ax = new_figure(1, 1, width=7.5, height_per_row=3.2)
+    curves = []
     for label, res in results.items():
         if res is None:
             continue
         d = res.delay
         with np.errstate(all="ignore"):
             e = np.abs(res.u_hat[d:, 0] - np.asarray(u)[: len(u) - d])
-        ax.semilogy(res.time[d:], np.maximum(e, 1e-17), lw=0.8, label=f"{label} (l={d})")
+        w = max(5, len(e) // 50)
+        ok = np.isfinite(e)
+        stop = int(np.argmin(ok)) if not ok.all() else e.size     # a diverged baseline stops
+        r = moving_rms(e[:stop], w) if stop else np.array([])
+        if r.size:
+            curves.append(r)
+            ax.semilogy(res.time[d:d + stop], np.maximum(r, 1e-17), lw=1.2,
+                        label=f"{label} (l={d})" + ("" if stop == e.size else " diverged"))
+    log_ylim(ax, *curves, skip=5, decades=14)
     ax.set_xlabel("k (samples)")
-    ax.set_ylabel(r"$|\hat u(k) - u(k - l)|$")
-    ax.set_ylim(1e-17, 1e6)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
-    ax.set_title(title)
+    ax.set_ylabel(r"$|\hat u(k) - u(k - l)|$, moving RMS")
+    ax.grid(True, alpha=0.3, which="both")
+    legend_outside(ax, fontsize="x-small")
+    ax.set_title(title, fontsize="medium")
     return fig
 
 

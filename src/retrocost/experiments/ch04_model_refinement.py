@@ -16,7 +16,7 @@ import numpy as np
 from .. import systems
 from ..methods.identification import (ModelRefinement, close_subsystem_loop, output_error_fit,
                                       simulate_ss)
-from ..plotting import new_figure, plot_bode, plot_signals
+from ..plotting import new_figure, plot_bode, plot_signals, time_axis
 from ..systems.refinement import RLC_VALUES, SDOF_VALUES
 from . import Check, Context, Outcome, Table, experiment
 from ._common import map_runs
@@ -151,8 +151,9 @@ def mr_smd_impedance(ctx: Context) -> Outcome:
         m[f"param_rel_error_engine_nf{nf}"] = _freq_rel_error(alt, th, H_true)
     labels = [r"$a_1$", r"$b_0$", r"$b_1$"]
     figs = {
-        "estimates": res.plot(truth=th_true, labels=labels,
-                              title="Maxwell impedance, IIR order 1: estimates (-- truth)"),
+        "estimates": res.plot(truth=th_true, labels=labels, dt=case.dt,
+                              title="Maxwell impedance, IIR order 1: residual, reconstructed "
+                                    "tension, estimates"),
         "bode_subsystem": plot_bode(OMEGA, {"true $G_s$": H_true[:, 0, 0],
                                             "RCMR": mr.frequency_response(OMEGA, est)[:, 0, 0],
                                             "output-error fit":
@@ -445,16 +446,21 @@ def _closed_loop_bode(mr, case, truth, theta, output=0):
 
 
 def _validation_figure(mr, case, wv, yv, theta, channel, title):
-    k = np.arange(min(600, len(wv)))
+    n = min(600, len(wv))
+    k = np.arange(n)
+    t, xlabel = time_axis(n, case.dt)
+    if t[-1] < 1.0:                                    # fast circuits: milliseconds
+        t, xlabel = t * 1e3, "t (ms)"
+    unit = {"x": "m", "v": "V"}.get(case.labels["y"][channel][0], "")
     fig, ax = new_figure(1, 1, height_per_row=3.0)
-    ax.plot(k, yv[k, channel], "k", lw=1.2, label="truth")
-    ax.plot(k, simulate_ss(mr.initial_model(), wv)[k, channel], ":", label="initial model")
-    ax.plot(k, mr.predict(wv, theta)[k, channel], "--", label="refined model")
-    ax.set_xlabel("k (samples)")
-    ax.set_ylabel(case.labels["y"][channel])
-    ax.legend(fontsize="small")
+    ax.plot(t, yv[k, channel], "k", lw=1.2, label="truth")
+    ax.plot(t, simulate_ss(mr.initial_model(), wv)[k, channel], ":", label="initial model")
+    ax.plot(t, mr.predict(wv, theta)[k, channel], "--", label="refined model")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(case.labels["y"][channel] + (f" ({unit})" if unit else ""))
+    ax.legend(fontsize="small", loc="upper right", ncol=3)
     ax.grid(True, alpha=0.3)
-    ax.set_title(title)
+    ax.set_title(title, fontsize="medium")
     return fig
 
 

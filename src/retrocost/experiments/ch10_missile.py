@@ -21,7 +21,7 @@ import numpy as np
 from ..core.lti import as_discrete_ss
 from ..methods.control.augmentation import RCACAugmentation
 from ..montecarlo import dask_client, monte_carlo
-from ..plotting import new_figure, plot_signals
+from ..plotting import new_figure, plot_signals, plot_theta
 from ..systems.missile import (G0, EngagementGeometry, FinActuator, PitchMissile,
                                ProportionalNavigation, ThreeLoopAutopilot, linear_closed_loop,
                                plot_engagements, simulate_engagement)
@@ -220,13 +220,24 @@ def tracking_figure(results, *, title: str):
 
 
 def theta_figure(res, *, title: str):
-    """RCAC parameters theta(k) along an engagement."""
-    fig, ax = new_figure(1, 1, height_per_row=3.0)
-    plot_signals(ax, res.time[: len(res.theta)], res.theta, label=r"$\theta$", legend=False,
-                 lw=0.8)
+    """RCAC parameters theta(k) along an engagement (largest labelled, the rest as a band).
+
+    The last 2 % of the engagement (the end game, where the gains jump as the range
+    closes) is left out of the vertical scale, so the adaptation is visible.
+    """
+    fig, ax = new_figure(1, 1, width=7.5, height_per_row=3.0)
+    theta = np.asarray(res.theta)
+    t = res.time[: len(theta)]
+    plot_theta(ax, t, theta, ylabel=r"$\theta(k)$")
+    body = theta[: max(1, int(0.98 * len(theta)))]
+    lo, hi = float(np.min(body)), float(np.max(body))
+    pad = 0.1 * max(hi - lo, 1e-9)
+    if np.min(theta) < lo - pad or np.max(theta) > hi + pad:
+        ax.set_ylim(lo - pad, hi + pad)
+        ax.text(0.01, 0.03, "end game (last 2 %) off scale", transform=ax.transAxes,
+                fontsize="x-small", color="0.35")
     ax.set_xlabel("t (s)")
-    ax.set_ylabel(r"$\theta(k)$")
-    ax.set_title(title)
+    ax.set_title(title, fontsize="medium")
     return fig
 
 

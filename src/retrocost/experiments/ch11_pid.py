@@ -17,7 +17,7 @@ import numpy as np
 from .. import systems
 from ..core.lti import as_discrete_ss, markov_parameters
 from ..methods.control import AdaptivePID, FixedPID, pid_max_sensitivity, tune_pid_ise
-from ..plotting import new_figure, rms_tail
+from ..plotting import legend_outside, new_figure, rms_tail, time_axis
 from ..results import SimulationResult
 from ..simulate import simulate
 from . import Check, Context, Outcome, experiment
@@ -33,6 +33,9 @@ SETTLING_BAND = 0.02      # settling within 2% of the step size
 # Gain bounds from the sign of H1 alone (the information G_f already carries): with z = y - r
 # and H1 > 0 every gain of a negative-feedback PID is <= 0; the projection keeps them there.
 SIGN_BOUNDS = (-np.inf, 0.0)
+METHOD_LABEL = {"adaptive": "adaptive PID", "adaptive_nosat": "adaptive PID, Rsat = 0",
+                "adaptive_diag": "adaptive PID, diagonal", "pid": "fixed PID (Ms <= 2)",
+                "pid_aw": "fixed PID + anti-windup"}
 METHOD_STYLE = {"adaptive": ("-", 1.1), "adaptive_nosat": ("-", 0.8), "adaptive_diag": ("-", 0.8),
                 "pid": ("--", 0.9), "pid_aw": (":", 1.1)}
 
@@ -141,21 +144,22 @@ def _response_figure(results, case: _Case):
     fig, axes = new_figure(len(panels) * lz, 1, width=8.0, height_per_row=1.9)
     axes = np.atleast_1d(axes)
     any_res = next(iter(results.values()))
-    t = np.arange(case.r.shape[0])
+    t, xlabel = time_axis(case.r.shape[0], _dt(case.plants[0]))
     for j in range(lz):
         sub = "" if lz == 1 else f"$_{j + 1}$"
         row = {p: axes[len(panels) * j + i] for i, p in enumerate(panels)}
         row["y"].plot(t, any_res.r[:, j], color="k", lw=0.8, label="r" + sub)
         for name, res in results.items():
             style, lw = METHOD_STYLE.get(name, ("-", 0.9))
-            row["y"].plot(t, res.y[:, j], style, lw=lw, label=name)
-            row["u"].plot(t, res.u[:, j], style, lw=lw, label=name)
+            label = METHOD_LABEL.get(name, name)
+            row["y"].plot(t, res.y[:, j], style, lw=lw, label=label)
+            row["u"].plot(t, res.u[:, j], style, lw=lw, label=label)
             if "ua" in row:
-                row["ua"].plot(t, res.u_applied[:, j], style, lw=lw, label=name)
+                row["ua"].plot(t, res.u_applied[:, j], style, lw=lw, label=label)
         row["y"].set_ylabel(f"(a) r{sub}, y{sub}")
-        row["u"].set_ylabel(r"(b) $\theta\phi$" + sub + " (unsat.)")
+        row["u"].set_ylabel(r"(b) u = $\theta\phi$" + sub + "\n(before saturation)")
         if "ua" in row:
-            row["ua"].set_ylabel(f"(c) sat(u){sub}")
+            row["ua"].set_ylabel(f"(c) applied sat(u){sub}")
             lo, hi = (np.broadcast_to(b, (lz,))[j] for b in case.u_limits)
             for ax in (row["u"], row["ua"]):
                 ax.axhline(lo, color="r", lw=0.6, ls="--")
@@ -165,42 +169,69 @@ def _response_figure(results, case: _Case):
         for ax in row.values():
             ax.grid(True, alpha=0.3)
             for s in case.switch:
-                ax.axvline(s, color="0.4", lw=0.8, ls="-.")
-        row["y"].legend(loc="best", fontsize="x-small", ncol=3)
+                ax.axvline(t[s], color="0.4", lw=0.8, ls="-.")
+
         ymax = 1.6 * float(np.abs(any_res.r[:, j]).max())
         row["y"].set_ylim(-ymax, ymax)
-    axes[0].set_title(case.title)
-    axes[-1].set_xlabel("k (samples)")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize="small",
+               frameon=False)
+    axes[0].set_title(case.title, fontsize="medium")
+    axes[-1].set_xlabel(xlabel)
     return fig
 
 
 def _gain_figure(results, case: _Case, adaptive: AdaptivePID, gains):
+    """The adaptive gains over the run, each on its own scale, with the fixed PID's gain.
+
+    The fixed gain is drawn as a dashed line when it lies within a few times the range
+    of the adaptive trace; otherwise (the adaptive gains can be 100x smaller) its
+    value is written in the panel, so the adaptive trace stays readable.
+    """
     name = next(iter(case.adaptive))
     K = adaptive.gains(results[name].theta)
     fig, axes = new_figure(len(K), 1, width=8.0, height_per_row=1.8)
     axes = np.atleast_1d(axes)
-    t = np.arange(case.r.shape[0])
+    t, xlabel = time_axis(case.r.shape[0], _dt(case.plants[0]))
     for ax, (term, hist) in zip(axes, K.items()):
         lu, lz = hist.shape[1:]
-        labels = []
+        traces = []
         for a in range(lu):
             for b in range(lz):
                 if adaptive.structure == "diagonal" and a != b:
                     continue
                 lab = term if lu * lz == 1 else f"{term}[{a + 1},{b + 1}]"
-                ax.plot(t, hist[:, a, b], lw=0.9, label=f"{lab} adaptive")
-                labels.append(lab)
+                ax.plot(t, hist[:, a, b], lw=1.1, color=f"C{(a * lz + b) % 10}",
+                        label=f"{lab} adaptive")
+                traces.append(hist[:, a, b])
+        lo, hi = float(np.min(traces)), float(np.max(traces))
+        span = max(hi - lo, 1e-3 * max(abs(lo), abs(hi)), 1e-12)
+        off = []
         for a in range(min(lu, lz)):
-            ax.axhline(gains[term][a, a], ls="--", lw=0.8, color=f"C{a}",
-                       label=f"{term}{'' if lz == 1 else f'[{a + 1},{a + 1}]'} fixed PID")
+            g = float(gains[term][a, a])
+            lab = f"{term}{'' if lz == 1 else f'[{a + 1},{a + 1}]'} fixed PID"
+            if lo - 3 * span <= g <= hi + 3 * span:
+                ax.axhline(g, ls="--", lw=0.9, color=f"C{(a * lz + a) % 10}", label=lab)
+            else:
+                off.append(f"{lab} = {g:.3g}")
+        if off:
+            ax.text(0.99, 0.05, "off scale: " + "; ".join(off), transform=ax.transAxes,
+                    ha="right", fontsize="x-small", color="0.3")
         for s in case.switch:
-            ax.axvline(s, color="0.4", lw=0.8, ls="-.")
+            ax.axvline(t[s], color="0.4", lw=0.8, ls="-.")
         ax.set_ylabel(term)
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="x-small", ncol=2)
-    axes[0].set_title(f"{case.title}: PID gains ({name}: {adaptive.structure} structure)")
-    axes[-1].set_xlabel("k (samples)")
+        legend_outside(ax, fontsize="x-small")
+    axes[0].set_title(f"{case.title}: PID gains ({name}: {adaptive.structure} structure)",
+                      fontsize="medium")
+    axes[-1].set_xlabel(xlabel)
     return fig
+
+
+def _dt(plant):
+    """The plant's sample time in seconds, or None when it is not given."""
+    dt = getattr(as_discrete_ss(plant), "dt", None)
+    return None if dt is True or dt in (None, 0, 1) else float(dt)
 
 
 # -- the four cases -------------------------------------------------------------------------

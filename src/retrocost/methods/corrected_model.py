@@ -21,7 +21,7 @@ from ..core._fastpath import as_c, engine_kernel_ready, run_engine_loop
 from ..core.adaptive_subsystem import AdaptiveSubsystem
 from ..core.base import StreamingBase
 from ..core.model_copy import LinearModelCopy, as_model_copy
-from ..plotting import new_figure, plot_signals
+from ..plotting import legend_outside, new_figure, plot_signals, plot_theta
 
 __all__ = ["CorrectedModel", "CorrectedModelResult", "CorrectedModelView"]
 
@@ -336,8 +336,9 @@ class CorrectedModelResult:
         if v_true is not None:
             plot_signals(axes[2], t, v_true, label="true", style="-", alpha=0.5)
         plot_signals(axes[2], t, self.v, label="v", ylabel="v", style="--")
-        plot_signals(axes[3], t, self.theta, label=r"$\theta$", ylabel=r"$\theta$",
-                     legend=False, lw=0.8)
+        plot_theta(axes[3], t, self.theta)
+        for ax in axes[:3]:                    # the same width as the theta panel
+            legend_outside(ax, fontsize="x-small")
         axes[-1].set_xlabel("k (samples)")
         if title:
             axes[0].set_title(title)

@@ -19,7 +19,7 @@ from ..._validation import as_finite_vector, check_int, check_real, fail
 from ...core.base import StreamingBase
 from ...core.model_copy import LinearModelCopy, as_model_copy
 from ...core.target_filter import as_target_filter
-from ...plotting import new_figure, plot_signals
+from ...plotting import log_ylim, moving_rms, plot_signals
 from ..control.rcac import RCAC
 from ..corrected_model import CorrectedModel, CorrectedModelView
 
@@ -335,50 +335,97 @@ class InputReconstructionResult:
         """`recon_rel_error_tail` of this record against the true input `u`."""
         return recon_rel_error_tail(self.u_hat, u, delay=self.delay, fraction=fraction)
 
-    def plot(self, u=None, *, title: str | None = None, window=None):
-        """u_hat against u(k - delay); |u_hat - u| and |z| on a log scale (cf. Figs. 2.3-2.4).
+    def plot(self, u=None, *, title: str | None = None, window=None, span: int = 100):
+        """u_hat against u(k - delay) at the start and the end; |u_hat - u| and |z| (log).
 
-        ``window=(k1, k2)`` shows samples k1 <= k < k2 only (the input panel's
-        vertical range follows the samples shown).
+        The top row shows the first and the last `span` samples side by side (a whole
+        record of a harmonic input is a solid band); below, the errors over the
+        whole run on log scales whose range follows the data (cf. Figs. 2.3-2.4).
+        ``window=(k1, k2)`` instead shows samples k1 <= k < k2 only in the top row.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
         """
+        from matplotlib.figure import Figure
         has_z = self.z is not None
-        rows = 1 + (u is not None) + has_z
-        fig, axes = new_figure(rows, 1, height_per_row=2.0)
-        axes = np.atleast_1d(axes)
+        n_err = (u is not None) + has_z
+        fig = Figure(figsize=(7.0, 2.3 * (1 + n_err)), layout="constrained")
+        grid = fig.add_gridspec(1 + n_err, 2)
         t, d = self.time, self.delay
+        n = t.size
+        U = None
         if u is not None:
             U = _as_record("InputReconstructionResult", "u", u, self.u_hat.shape[1])
-            plot_signals(axes[0], t[d:], U[: len(t) - d], label="u(k - l)" if d else "u(k)",
-                         style="-", alpha=0.6, legend=False)
-        plot_signals(axes[0], t, self.u_hat, label=r"$\hat u(k)$", ylabel="input", style="--",
-                     legend=False)
-        axes[0].legend(fontsize="small", loc="upper right")
-        row = 1
-        if u is not None:
-            with np.errstate(invalid="ignore", over="ignore"):
-                e = np.abs(self.error(U))
-            axes[row].semilogy(t[d:], np.maximum(e, _LOG_FLOOR), lw=0.8)
-            axes[row].set_ylabel(r"$|\hat u(k) - u(k - l)|$" if d else r"$|\hat u - u|$")
-            axes[row].grid(True, alpha=0.3)
-            row += 1
-        if has_z:
-            axes[row].semilogy(t, np.maximum(np.abs(self.z), _LOG_FLOOR), lw=0.8)
-            axes[row].set_ylabel("|z(k)|")
-            axes[row].grid(True, alpha=0.3)
-        axes[-1].set_xlabel("k (samples)")
         if window is not None:
-            k1, k2 = (int(v) for v in window)
-            axes[0].set_xlim(k1, k2 - 1)
-            shown = [self.u_hat[k1:k2]] + ([U[max(k1 - d, 0): max(k2 - d, 0)]]
-                                           if u is not None else [])
+            spans = [tuple(int(v) for v in window)]
+            tops = [fig.add_subplot(grid[0, :])]
+        else:
+            w = min(span, n)
+            spans = [(0, w), (max(0, n - w), n)] if n > 2 * w else [(0, n)]
+            tops = ([fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1])]
+                    if len(spans) == 2 else [fig.add_subplot(grid[0, :])])
+        for ax, (k1, k2) in zip(tops, spans):
+            sl = slice(k1, k2)
+            if U is not None:
+                k = np.arange(max(k1, d), k2)
+                plot_signals(ax, t[k], U[k - d], label="u(k - l)" if d else "u(k)", lw=1.6,
+                             alpha=0.5, legend=False, color="k")
+            plot_signals(ax, t[sl], self.u_hat[sl], label=r"$\hat u(k)$", style="--", lw=1.0,
+                         legend=False, color="C1")
+            shown = [self.u_hat[sl]] + ([U[max(k1 - d, 0): max(k2 - d, 0)]]
+                                        if U is not None else [])
             with np.errstate(invalid="ignore"):
                 vals = np.concatenate([np.ravel(a) for a in shown])
             vals = vals[np.isfinite(vals)]
-            if vals.size:
-                pad = 0.1 * max(np.ptp(vals), 1e-12)
-                axes[0].set_ylim(vals.min() - pad, vals.max() + pad)
+            if U is not None and vals.size:
+                # the reference's range, so a start-up transient does not flatten the plot
+                ref = np.ravel(U[max(k1 - d, 0): max(k2 - d, 0)])
+                ref = ref[np.isfinite(ref)] if ref.size else vals
+                lo, hi = (ref.min(), ref.max()) if ref.size else (vals.min(), vals.max())
+                pad = 0.25 * max(hi - lo, 1e-12)
+                ax.set_ylim(lo - pad, hi + pad)
+                peak = float(np.abs(vals).max())
+                if peak > hi + pad or -peak < lo - pad:
+                    ax.text(0.02, 0.04, f"peak |u_hat| = {peak:.3g} (off scale)",
+                            transform=ax.transAxes, fontsize="x-small", color="C1")
+            ax.set_xlim(t[k1], t[max(k1, k2 - 1)])
+            ax.set_xlabel("k (samples)")
+        tops[0].set_ylabel("input")
+        tops[0].set_title("start" if len(tops) == 2 else "", fontsize="small")
+        if len(tops) == 2:
+            tops[1].set_title("end", fontsize="small")
+        tops[-1].legend(fontsize="x-small", loc="upper right", ncol=2)
+        row = 1
+        window_rms = max(5, n // 50)
+        if U is not None:
+            ax = fig.add_subplot(grid[row, :])
+            with np.errstate(invalid="ignore", over="ignore"):
+                e = np.abs(self.error(U))
+            ax.semilogy(t[d:], np.maximum(e, _LOG_FLOOR), lw=0.5, color="0.6",
+                        label=r"$|\hat u(k) - u(k - l)|$" if d else r"$|\hat u(k) - u(k)|$")
+            ax.semilogy(t[d:], np.maximum(moving_rms(e, window_rms), _LOG_FLOOR), lw=1.3,
+                        color="C0", label=f"RMS over {window_rms} samples")
+            log_ylim(ax, e, skip=1)
+            ax.set_ylabel("input error")
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize="x-small", loc="upper right")
+            row += 1
+        if has_z:
+            ax = fig.add_subplot(grid[row, :])
+            z = np.abs(self.z)
+            ax.semilogy(t, np.maximum(z.max(axis=1) if z.ndim == 2 else z, _LOG_FLOOR), lw=0.5,
+                        color="0.6", label="|z(k)|")
+            ax.semilogy(t, np.maximum(moving_rms(self.z, window_rms), _LOG_FLOOR), lw=1.3,
+                        color="C0", label=f"RMS over {window_rms} samples")
+            log_ylim(ax, z, skip=1)
+            ax.set_ylabel(r"residual $|z| = |\hat y - y|$")
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize="x-small", loc="upper right")
+        if n_err:
+            fig.axes[-1].set_xlabel("k (samples)")
         if title:
-            axes[0].set_title(title)
+            fig.suptitle(title)
         return fig
 
 

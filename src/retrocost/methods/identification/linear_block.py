@@ -34,7 +34,8 @@ import numpy as np
 from ..._validation import as_finite_vector, check_int, check_real, fail
 from ...core.base import StreamingBase
 from ...core.model_copy import NonlinearModelCopy
-from ...plotting import new_figure, plot_signals, rms_tail
+from ...plotting import (legend_outside, moving_rms, new_figure, plot_signals, plot_theta,
+                         rms_tail)
 from ..control.rcac import RCAC
 from ..corrected_model import CorrectedModel
 
@@ -260,17 +261,37 @@ class LinearBlockResult:
         """RMS of the residual over the last `fraction` of the record."""
         return rms_tail(self.z, fraction)
 
-    def plot(self, *, title: str | None = None, window: int = 300):
-        """(a) y and yhat over the last `window` samples, (b) z, (c) theta (cf. Figs. 7.17, 7.18)."""
-        fig, axes = new_figure(3, 1, height_per_row=1.9, sharex=False)
+    def plot(self, *, title: str | None = None, window: int = 120):
+        """(a) y and yhat over the last `window` samples, (b) z, (c) theta (cf. Figs. 7.17, 7.18).
+
+        z is drawn raw (light) with its moving RMS; theta's largest components are
+        labelled and the rest shown as one band (`retrocost.plotting.plot_theta`).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        fig, axes = new_figure(3, 1, width=7.5, height_per_row=2.0, sharex=False)
         t = self.time
         tail = slice(max(0, t.size - window), t.size)
-        plot_signals(axes[0], t[tail], self.y[tail], label="y", ylabel="output", lw=0.9)
-        plot_signals(axes[0], t[tail], self.yhat[tail], label=r"$\hat y$", style="--", lw=0.9)
-        plot_signals(axes[1], t, self.z, label="z", ylabel="z", lw=0.8)
-        plot_signals(axes[2], t, self.theta, label=r"$\theta$", ylabel=r"$\theta$",
-                     legend=False, lw=0.8)
-        axes[-1].set_xlabel("k (samples)")
+        plot_signals(axes[0], t[tail], self.y[tail], label="y (measured)", ylabel="output",
+                     lw=1.2, legend=False, color="k")
+        plot_signals(axes[0], t[tail], self.yhat[tail], label=r"$\hat y$ (identified model)",
+                     style="--", lw=1.0, legend=False, color="C1")
+        legend_outside(axes[0], fontsize="x-small")
+        axes[0].set_title(f"(a) the last {t[tail].size} samples", fontsize="small")
+        w = max(5, t.size // 50)
+        axes[1].plot(t, np.ravel(self.z) if self.z.ndim == 1 or self.z.shape[1] == 1 else self.z,
+                     lw=0.4, color="0.7", label="z")
+        axes[1].plot(t, moving_rms(self.z, w), lw=1.3, color="C0", label=f"RMS of z over {w}")
+        axes[1].set_ylabel(r"z = $\hat y - y$")
+        axes[1].grid(True, alpha=0.3)
+        legend_outside(axes[1], fontsize="x-small")
+        axes[1].set_title("(b) the residual over the run", fontsize="small")
+        plot_theta(axes[2], t, self.theta)
+        axes[2].set_title(r"(c) the RCO parameters $\theta(k)$", fontsize="small")
+        for ax in axes:
+            ax.set_xlabel("k (samples)")
         if title:
-            axes[0].set_title(title)
+            fig.suptitle(title)
         return fig

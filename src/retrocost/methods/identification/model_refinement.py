@@ -40,7 +40,7 @@ from ...core.base import StreamingBase
 from ...core.lti import DiscreteSS, as_discrete_ss, markov_parameters
 from ...core.model_copy import LinearModelCopy, NonlinearModelCopy, as_model_copy
 from ...core.regressors import DenseRegressor
-from ...plotting import new_figure, plot_signals
+from ...plotting import legend_outside, new_figure, plot_signals, time_axis
 from ..corrected_model import CorrectedModel, CorrectedModelResult, CorrectedModelView
 from .subsystem import (STRUCTURES, SubsystemStructure, close_subsystem_loop,
                         closed_loop_arrays, simulate_ss)
@@ -473,23 +473,42 @@ class ModelRefinementResult(CorrectedModelResult):
     v_rec: np.ndarray = None
     y0hat: np.ndarray = None
 
-    def plot(self, *, title: str | None = None, truth=None, labels=None):
-        """Residual z, the reconstructed signal v, and the estimates with their truth."""
-        fig, axes = new_figure(3, 1, height_per_row=2.0)
-        t = self.time
-        plot_signals(axes[0], t, self.z, label="z", ylabel=r"$z = \hat y - y$", lw=0.8)
-        plot_signals(axes[1], t, self.v, label="v", ylabel="v (reconstructed)", lw=0.8)
+    def plot(self, *, title: str | None = None, truth=None, labels=None, dt=None):
+        """Residual z, the reconstructed signal v, and the estimates with their truth.
+
+        Parameters
+        ----------
+        title : str, optional
+        truth : array_like, optional
+            True values of the estimates (dashed lines).
+        labels : list of str, optional
+            Names of the estimates (default theta_1, theta_2, ...).
+        dt : float, optional
+            Sample time in seconds: the time axis is then in seconds.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        fig, axes = new_figure(3, 1, width=7.5, height_per_row=2.0)
+        t, xlabel = time_axis(self.time.size, dt)
+        plot_signals(axes[0], t, self.z, label="z", ylabel=r"$z = \hat y - y$", lw=0.8,
+                     legend=False)
+        plot_signals(axes[1], t, self.v, label="v", ylabel="v (reconstructed)", lw=0.8,
+                     legend=False)
         est = self.estimates
         for i in range(est.shape[1]):
             name = labels[i] if labels is not None else rf"$\hat\theta_{{{i + 1}}}$"
             line, = axes[2].plot(t, est[:, i], lw=1.0, label=name)
             if truth is not None:
-                axes[2].axhline(np.ravel(truth)[i], color=line.get_color(), ls="--", lw=0.8)
-        axes[2].set_ylabel("estimates (-- truth)")
+                axes[2].axhline(np.ravel(truth)[i], color=line.get_color(), ls="--", lw=0.8,
+                                label=f"{name} true")
+        axes[2].set_ylabel("estimates")
         axes[2].grid(True, alpha=0.3)
-        if est.shape[1] <= 8:
-            axes[2].legend(loc="best", fontsize="small")
-        axes[-1].set_xlabel("k (samples)")
+        for ax in axes:
+            if ax.get_legend_handles_labels()[0] and len(ax.get_legend_handles_labels()[0]) <= 16:
+                legend_outside(ax, fontsize="x-small")
+        axes[-1].set_xlabel(xlabel)
         if title:
-            axes[0].set_title(title)
+            axes[0].set_title(title, fontsize="medium")
         return fig
