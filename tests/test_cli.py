@@ -50,25 +50,154 @@ def test_console_script_has_no_traceback(tmp_path):
 
 def test_reproduce_writes_index_with_every_figure_and_metric(tmp_path, capsys):
     assert main(["reproduce", "--quick", "--out", str(tmp_path), "--only", "rcac-siso"]) == 0
-    html = (tmp_path / "index.html").read_text()
+    out = capsys.readouterr().out
+    assert "Verification record" in out and "2/2 checks passed" in out
+    index = (tmp_path / "index.html").read_text()
+    page = (tmp_path / "chapter-IX.html").read_text()
     for name in ("rcac-siso-mp", "rcac-siso-nmp"):
-        assert f"id='{name}'" in html
+        assert f"chapter-IX.html#{name}" in index
+        assert f"id='{name}'" in page
         for png in (tmp_path / name).glob("*.png"):
-            assert f"{name}/{png.name}" in html
+            assert f"{name}/{png.name}" in page
         for key in json.loads((tmp_path / name / "metrics.json").read_text()):
-            assert key in html
+            assert key in page
+        checks = json.loads((tmp_path / name / "checks.json").read_text())
+        assert checks and all(c["passed"] for c in checks)
+
+
+def _replace(monkeypatch, name, func=None, **changes):
+    import dataclasses
+    from retrocost import experiments
+    exp = experiments.get(name)
+    new = dataclasses.replace(exp, **({"func": func} if func else {}), **changes)
+    monkeypatch.setitem(experiments._REGISTRY, name, new)
+    return exp
 
 
 def test_reproduce_reports_failures_and_continues(tmp_path, capsys, monkeypatch):
-    from retrocost import experiments
-    exp = experiments.get("rcac-siso-mp")
-
     def boom(ctx):
         raise RuntimeError("kaput")
 
-    monkeypatch.setitem(experiments._REGISTRY, "rcac-siso-mp",
-                        experiments.Experiment(exp.name, boom, exp.chapter, exp.title,
-                                               exp.source, exp.order))
+    _replace(monkeypatch, "rcac-siso-mp", boom)
     assert main(["reproduce", "--quick", "--out", str(tmp_path), "--only", "rcac-siso"]) == 1
-    html = (tmp_path / "index.html").read_text()
-    assert "kaput" in html and (tmp_path / "rcac-siso-nmp" / "metrics.json").exists()
+    html = (tmp_path / "chapter-IX.html").read_text()
+    assert "kaput" in html and "kaput" in (tmp_path / "index.html").read_text()
+    assert (tmp_path / "rcac-siso-nmp" / "metrics.json").exists()
+    assert "failed to run" in capsys.readouterr().err
+
+
+def test_a_failed_check_fails_the_command(tmp_path, capsys, monkeypatch):
+    from retrocost.experiments import Check
+    _replace(monkeypatch, "rcac-siso-mp",
+             checks=(Check("z_rms_tail_rel", ">=", 1.0, source="test: cannot hold"),))
+    assert main(["run", "rcac-siso-mp", "--quick", "--out", str(tmp_path)]) == 1
+    captured = capsys.readouterr()
+    assert "FAIL  z_rms_tail_rel" in captured.out and "1 check(s) failed" in captured.err
+    data = json.loads((tmp_path / "rcac-siso-mp" / "checks.json").read_text())
+    assert data[0]["passed"] is False
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.startswith("retrocost ")
+
+
+def test_did_you_mean(tmp_path, capsys):
+    assert main(["run", "rcac-sisonmp", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "did you mean 'rcac-siso-nmp'" in err and err.count("\n") == 1
+
+
+def test_usage_error_of_a_subcommand_points_to_its_help(capsys):
+    assert main(["run", "--quik", "rcac-siso-mp"]) == 2
+    err = capsys.readouterr().err
+    assert "`retrocost run --help`" in err and "did you mean --quick?" in err
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["run", "rcac-siso-mp", "--runs", "5"], "--runs"),
+    (["run", "missile-nominal", "--workers", "2"], "--workers"),
+    (["reproduce", "--only", "rcac-siso", "--runs", "3"], "--runs"),
+])
+def test_options_an_experiment_does_not_take_are_errors(tmp_path, capsys, argv, option):
+    assert main(argv + ["--out", str(tmp_path), "--quick"]) == 2
+    err = capsys.readouterr().err
+    assert option in err and err.count("\n") == 1
+    assert not (tmp_path / "rcac-siso-mp").exists()
+
+
+def test_every_declared_option_is_read_and_every_read_option_declared():
+    """An experiment's `options=` lists exactly the options its code reads (by source)."""
+    import inspect
+    from retrocost.experiments import OPTIONS
+    for exp in registry().values():
+        src = inspect.getsource(inspect.getmodule(exp.func))
+        for opt in exp.options:
+            assert opt in OPTIONS
+            assert f'option("{opt}"' in src or "map_runs(ctx" in src, (exp.name, opt)
+
+
+def test_run_accepts_patterns(tmp_path, capsys):
+    assert main(["run", "rcac-siso-*", "--quick", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "rcac-siso-mp: 1/1 checks passed" in out and "rcac-siso-nmp: 1/1" in out
+    assert main(["run", "no-such-*", "--out", str(tmp_path)]) == 2
+    assert "matches no experiment" in capsys.readouterr().err
+
+
+def test_list_patterns_and_long(capsys):
+    assert main(["list", "--long", "ir-openloop-*"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 3 and all(" II " in ln for ln in lines)
+
+
+_STUB = r"""
+import importlib.abc, sys, types
+BLOCK = ("numpy", "scipy", "control", "numba", "matplotlib")
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name.split(".")[0] in BLOCK:
+            raise ImportError(f"blocked: {name}")
+sys.meta_path.insert(0, Block())
+pkg = types.ModuleType("retrocost")        # the package without running its __init__
+pkg.__path__ = [sys.argv[1]]
+sys.modules["retrocost"] = pkg
+from retrocost.cli import main
+assert main(["list"]) == 0
+print("END-OF-LIST")
+assert main(["list", "--long"]) == 0
+try:
+    main(["--help"])
+except SystemExit as exc:
+    assert exc.code == 0
+print("OK", sorted(m for m in sys.modules if m.split(".")[0] in BLOCK))
+"""
+
+
+def test_list_and_help_import_no_numerical_library(tmp_path):
+    """`retrocost list` / `--help` work with numpy, scipy, control, numba and matplotlib blocked."""
+    import retrocost
+    from pathlib import Path
+    script = tmp_path / "stub.py"
+    script.write_text(_STUB)
+    out = subprocess.run([sys.executable, str(script), str(Path(retrocost.__file__).parent)],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().endswith("OK []")
+    names = out.stdout.split("END-OF-LIST")[0].split()
+    assert names == list(registry())
+
+
+def test_console_list_imports_no_numerical_library():
+    """The whole command, through the package __init__ (needs the lazy package import)."""
+    probe = subprocess.run([sys.executable, "-c", "import retrocost, sys; print('numpy' in "
+                            "sys.modules)"], capture_output=True, text=True)
+    if probe.stdout.strip() == "True":
+        pytest.skip("`import retrocost` itself imports numpy (the package __init__ is not "
+                    "lazy on this branch)")
+    code = ("import sys; from retrocost.cli import main; main(['list']); "
+            "print(sorted(m for m in ('numpy', 'scipy', 'control', 'numba') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip().endswith("[]"), out.stdout + out.stderr

@@ -18,7 +18,7 @@ def outcomes():
 def test_metrics_are_clean_and_a_table_is_drawn(outcomes, name):
     out = outcomes[name]
     check_metrics(name, out.metrics)
-    assert "table" in out.figures
+    assert "table" in out.tables
     assert "recon_rel_error_tail" in out.metrics
 
 
@@ -30,10 +30,10 @@ def test_openloop_exact_reconstructs(outcomes):
 
 
 @pytest.mark.parametrize("name", OPEN)
-def test_the_order_2l_reproduces_the_seeds_transient_peaks(outcomes, name):
+def test_the_order_2l_reproduces_the_dissertations_transient_peaks(outcomes, name):
     """Of ell = 1 .. 2l+4, ell = 2l gives the peak closest to the caption's (Figs. 2.3, 2.6, 2.9)."""
     m = outcomes[name].metrics
-    assert m["order_closest_to_seed_peak"] == m["fir_order"]
+    assert m["order_closest_to_dissertation_peak"] == m["fir_order"]
 
 
 def test_openloop_superset_and_mismatch(outcomes):

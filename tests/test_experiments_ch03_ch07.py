@@ -24,7 +24,8 @@ def test_smooth_cases_meet_the_bar(name):
     b = _baseline(name)
     for key in ("nl_rel_error", "y_fit_percent", "lin_rel_error"):
         assert key + b in m                    # the baseline on the same data, side by side
-    assert {"identified", "symmetry", "validation", "comparison"} <= set(out.figures)
+    assert {"identified", "symmetry", "validation"} <= set(out.figures)
+    assert "comparison" in out.tables
 
 
 @pytest.mark.parametrize("name", DISCONTINUOUS)

@@ -28,7 +28,8 @@ def test_noise_case_reports_spread():
     assert m["runs"] >= 2
     assert m["y_rms_error_refined_mean"] < m["y_rms_error_initial"]
     assert np.isfinite(m["param_rel_error_mean"])
-    assert set(out.figures) == {"bode_runs", "snr_spread", "table"}
+    assert set(out.figures) == {"bode_runs", "snr_spread"}
+    assert set(out.tables) == {"table", "runs"}
 
 
 def test_noise_runs_do_not_depend_on_how_they_are_spread():

@@ -22,7 +22,8 @@ def test_ase_beats_half_the_open_loop(name):
                               "ase-model-error") else "ekf"
     for method in ("ase", kalman, "ukf", kalman + "_mistuned", "ukf_mistuned", "openloop"):
         assert f"rmse_{method}" in m
-    assert {"states", "errors", "input", "rmse_table"} <= set(out.figures)
+    assert {"states", "errors", "input"} <= set(out.figures)
+    assert "rmse_table" in out.tables
     if name == "ase-model-error":
         # issue 5: under model error the adaptive estimator beats the mistuned KF
         assert m["rmse_ase"] < m["rmse_kf_mistuned"], m
