@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import difflib
-import json
 import os
 import sys
 import time
@@ -272,9 +271,6 @@ def _cmd_reproduce(args) -> int:
             bar.print(_record_line(rec, source_kind))
     seconds = time.perf_counter() - t0
     path = write_report(out, records, quick=args.quick, seconds=seconds, seed=args.seed)
-    with open(out / "metrics.json", "w") as fh:
-        json.dump({r.name: r.metrics for r in records}, fh, indent=2, sort_keys=True)
-        fh.write("\n")
     print()
     _print_verdict(records, source_kind, chapter_file)
     print(f"wrote {path} ({len(records)} experiments, {seconds:.1f} s)")

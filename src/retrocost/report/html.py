@@ -496,9 +496,11 @@ def write_report(out, records, *, quick: bool, seconds: float, seed: int | None 
                 f"<ul>{toc}</ul>" + "\n".join(_section(out, r, docs) for r in recs))
         (out / chapter_file(ch)).write_text(_page(_chapter_title(ch), body, nav="".join(nav)))
     # the index
-    all_checks = {r.name: r.checks for r in records}
     with open(out / "checks.json", "w") as fh:
-        json.dump(all_checks, fh, indent=2, allow_nan=False)
+        json.dump({r.name: r.checks for r in records}, fh, indent=2, allow_nan=False)
+        fh.write("\n")
+    with open(out / "metrics.json", "w") as fh:
+        json.dump({r.name: r.metrics for r in records}, fh, indent=2, sort_keys=True)
         fh.write("\n")
     links = ["<a href='metrics.json'>all metrics (JSON)</a>",
              "<a href='checks.json'>all checks (JSON)</a>"]

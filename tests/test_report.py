@@ -1,0 +1,191 @@
+"""The HTML verification report, number formatting, the Markdown pages and the progress bar."""
+
+import io
+import json
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from retrocost.experiments import Check, Context, Outcome, Table, experiment
+from retrocost.experiments.runner import run_experiment
+from retrocost.plotting import new_figure
+from retrocost.report import ProgressBar, write_report
+from retrocost.report.html import clean_notes, fmt_number, source_kind
+from retrocost.report.markdown import to_html
+
+
+class _Links(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.links, self.ids, self.imgs, self.meta = [], set(), [], []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if "id" in a:
+            self.ids.add(a["id"])
+        if tag == "a" and "href" in a:
+            self.links.append(a["href"])
+        if tag == "img":
+            self.imgs.append(a)
+            self.links.append(a["src"])
+        if tag == "meta":
+            self.meta.append(a)
+
+
+def _parse(path: Path) -> _Links:
+    p = _Links()
+    p.feed(path.read_text())
+    return p
+
+
+def broken_links(folder: Path) -> list:
+    """Internal links of every page under `folder` whose file or anchor does not exist."""
+    bad = []
+    for page in sorted(folder.rglob("*.html")):
+        for href in _parse(page).links:
+            if re.match(r"^[a-z]+:", href):
+                continue
+            target, _, frag = href.partition("#")
+            dest = (page.parent / target).resolve() if target else page
+            if not dest.exists():
+                bad.append((page.name, href))
+            elif frag and dest.suffix == ".html" and frag not in _parse(dest).ids:
+                bad.append((page.name, href))
+    return bad
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    from retrocost.experiments import _REGISTRY
+
+    @experiment("_test-report-a", chapter="II", title="a test with a table",
+                checks=[Check("err", "<=", 0.5, unit="m", source="dissertation Fig. 2.3: 0.5"),
+                        Check("n", "within", 3, tolerance=0)])
+    def _a(ctx: Context) -> Outcome:
+        fig, ax = new_figure()
+        ax.plot([0, 1], [0, 1])
+        ax.set_title("a straight line")
+        rows = [[i, float(v), float("nan") if i == 2 else 2.0 * v]
+                for i, v in enumerate(np.linspace(0.1, 1.0, 10))]
+        return Outcome({"err": 0.25, "n": 3, "rate_median": 1.0, "rate_p10": 0.5,
+                        "rate_p90": 2.0, "rate_nonfinite": 0},
+                       figures={"line": fig},
+                       notes=f"gain {np.float64(0.123456789)}, matrix {np.eye(2)!r}",
+                       tables={"runs": Table(["run", "a (m)", "b"], rows, title="per run",
+                                             per_run=True),
+                               "small": (["method", "error"], [["ours", 1e-12], ["theirs", 3.0]])},
+                       captions={"line": "the identity map"})
+
+    @experiment("_test-report-b", chapter="IX", title="a failing check",
+                checks=[Check("err", "<", 0.1, source="reconstructed: criterion of this library")],
+                not_reproduced="the dissertation's value could not be had")
+    def _b(ctx: Context) -> Outcome:
+        return Outcome({"err": 0.2})
+
+    try:
+        recs = [run_experiment(n, out, quick=True) for n in ("_test-report-a", "_test-report-b")]
+    finally:
+        for n in ("_test-report-a", "_test-report-b"):
+            _REGISTRY.pop(n, None)
+    write_report(out, recs, quick=True, seconds=1.0, seed=0)
+    return out
+
+
+def test_pages_and_files(report):
+    assert (report / "index.html").is_file()
+    assert (report / "chapter-II.html").is_file() and (report / "chapter-IX.html").is_file()
+    assert (report / "_test-report-a" / "runs.csv").read_text().startswith("run,a (m),b")
+    assert "nan" in (report / "_test-report-a" / "runs.csv").read_text()
+    checks = json.loads((report / "_test-report-a" / "checks.json").read_text())
+    assert [c["passed"] for c in checks] == [True, True]
+    for page in report.glob("*.html"):
+        p = _parse(page)
+        assert any(m.get("name") == "viewport" for m in p.meta), page
+        assert "top" in p.ids
+
+
+def test_no_broken_internal_links(report):
+    assert broken_links(report) == []
+
+
+def test_index_says_what_was_verified(report):
+    html = (report / "index.html").read_text()
+    assert "What was verified" in html
+    assert "value given in the dissertation" in html and "criterion of this library" in html
+    assert "2 of 3 passed" in html.replace("<strong>", "").replace("</strong>", "")
+    assert "could not be had" in html                      # the known difference
+    assert "chapter-IX.html#_test-report-b" in html        # the failed check, linked
+    assert "Chapter II: Input reconstruction" in html      # headings with chapter titles
+
+
+def test_chapter_page(report):
+    html = (report / "chapter-II.html").read_text()
+    assert "<h1>Chapter II: Input reconstruction</h1>" in html
+    assert "<th>target</th><th>measured</th><th>unit</th><th>source</th><th>pass</th>" in html
+    assert "dissertation Fig. 2.3: 0.5" in html and "within 3 ± 0" in html
+    p = _parse(report / "chapter-II.html")
+    alts = [i["alt"] for i in p.imgs]
+    assert alts == ["_test-report-a: the identity map"] and all(i.get("width") for i in p.imgs)
+    assert "back to top" in html
+    assert "np.float64" not in html and "array(" not in html and "0.123456789" not in html
+    # the per-run table is summarised: median, p10, p90, failed runs, link to the CSV
+    assert "<th>median</th><th>p10</th><th>p90</th><th>failed runs</th>" in html
+    assert "_test-report-a/runs.csv" in html
+    assert "1e-12" in html and "3</td>" in html           # a small table in full
+
+
+def test_number_formatting():
+    assert fmt_number(3) == "3" and fmt_number(0.0) == "0" and fmt_number(2.0) == "2"
+    assert fmt_number(0.0123456) == "0.01235" and fmt_number(9.66e-12) == "9.66e-12"
+    assert fmt_number(float("nan")) == "NaN" and fmt_number(1234567.0) == "1.23e+06"
+    assert clean_notes("k = np.float64(0.5), A = array([[1., 0.],\n       [0., 1.]])") == \
+        "k = 0.5, A = [[1., 0.], [0., 1.]]"
+    assert clean_notes("x = 0.123456789") == "x = 0.1235"
+    assert source_kind("dissertation Fig. 2.3") == "dissertation"
+    assert source_kind("published benchmark result (Mracek 1997)") == "published"
+    assert source_kind("reconstructed: criterion of this library") == "library"
+
+
+def test_markdown():
+    html = to_html("# Title\n\nText with `code` and [a link](other.md#x).\n\n"
+                   "| a | b |\n|---|---|\n| 1 | `x|y` |\n\n- one\n- two\n\n```python\nx < 1\n```\n",
+                   link=lambda h: h.replace(".md", ".html"))
+    assert "<h1 id='title'>Title</h1>" in html and "<code>code</code>" in html
+    assert "href='other.html#x'" in html
+    assert "<td><code>x|y</code></td>" in html and "<li>one</li>" in html
+    assert "<pre><code class='language-python'>x &lt; 1</code></pre>" in html
+    assert to_html("[gone](nowhere.md)", link=lambda h: None) == "<p>gone</p>"
+
+
+def test_progress_bar_quiet_unless_a_terminal_or_asked():
+    out = io.StringIO()
+    with ProgressBar(3, label="x", stream=out) as bar:          # not a terminal: quiet
+        bar.advance("a")
+        bar.sub(1, 2)
+    assert out.getvalue() == ""
+    out = io.StringIO()
+    with ProgressBar(2, label="x", stream=out, enabled=True) as bar:
+        bar.show("first")
+        bar.advance("first")
+        bar.advance("second")
+    text = out.getvalue()
+    assert "\r" not in text and "2/2" in text and text.startswith("x  [")
+
+
+class _Tty(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_progress_bar_redraws_in_place_on_a_terminal(capsys):
+    out = _Tty()
+    with ProgressBar(None, label="run", stream=out) as bar:     # unknown total: inner counts
+        bar.sub(5, 10)
+        bar.print("a line for the log")
+    text = out.getvalue()
+    assert "\r\033[K" in text and "5/10" in text and text.endswith("\n")
+    assert capsys.readouterr().out == "a line for the log\n"
