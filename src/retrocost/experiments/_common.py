@@ -136,7 +136,7 @@ def map_runs(ctx, func, items) -> list:
     if not items:
         return []
     if not workers and not address:
-        return monte_carlo(_apply_item, len(items), args=(func, items),
+        return monte_carlo(_apply_item, len(items), args=(func, items), chunk_size=1,
                            progress=ctx.report_progress).results
     with dask_client(workers=workers, scheduler=address) as client:
         return monte_carlo(_apply_item, len(items), args=(func, items), client=client,

@@ -291,7 +291,7 @@ def missile_nominal(ctx: Context) -> Outcome:
                  record_theta=True)
     r_np.label, r_p.label = "RCAC, no penalty", "RCAC, penalty"
     runs = int(ctx.option("runs", 20 if ctx.quick else 100))
-    res = monte_carlo(_nominal_run, runs, seed=ctx.seed, args=(setup,),
+    res = monte_carlo(_nominal_run, runs, seed=ctx.seed, args=(setup,), chunk_size=1,
                       progress=ctx.report_progress)
     miss = np.array(res.results)                       # (runs, [AP, RCAC, RCAC no penalty])
     m = {"miss_autopilot": r_ap.miss, "miss_rcac": r_p.miss, "miss_rcac_nopenalty": r_np.miss,
@@ -397,7 +397,7 @@ def missile_perturbed(ctx: Context) -> Outcome:
             [((1.0, 0.0), cm) for cm in PERTURBED_CM.values()]
     names = list(PERTURBED_CZ) + list(PERTURBED_CM)
     runs = int(ctx.option("runs", 20 if ctx.quick else 100))
-    res = monte_carlo(_perturbed_run, runs, seed=ctx.seed,
+    res = monte_carlo(_perturbed_run, runs, seed=ctx.seed, chunk_size=1,
                       args=(setup, tuple(cases), Q_NOISE_DEG), progress=ctx.report_progress)
     miss = np.array(res.results)                       # (runs, ncases, 2)
     m = {"miss_autopilot_example": sims["autopilot"].miss, "miss_rcac_example": sims["rcac"].miss,
@@ -480,13 +480,14 @@ def missile_mc(ctx: Context) -> Outcome:
     with (contextlib.nullcontext() if serial else
           dask_client(workers=workers, scheduler=scheduler)) as client:
         t_start = time.perf_counter() - t0
+        chunk = 1 if serial else None             # serial: progress after every run
         res = monte_carlo(mc_run, runs, seed=ctx.seed, args=(setup, SCENARIOS, Q_NOISE_DEG),
-                          client=client, progress=progress)
+                          client=client, progress=progress, chunk_size=chunk)
         done_before[0] = runs
         sweep_res = []
         for qn in sweep:
             r = monte_carlo(mc_run, runs, seed=ctx.seed, args=(setup, ("nominal",), float(qn)),
-                            client=client, progress=progress)
+                            client=client, progress=progress, chunk_size=chunk)
             done_before[0] += runs
             sweep_res.append(np.array(r.results)[:, 0, :])
     miss = np.array(res.results)                       # (runs, nscen, 2)
