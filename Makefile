@@ -5,7 +5,7 @@ VENV   ?= .venv
 BIN     = $(VENV)/bin
 STAMP   = $(VENV)/.installed
 
-.PHONY: demo test install bench clean
+.PHONY: demo test install bench clean check-report
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,14 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/retrocost bench
+
+# The quick report rendered in headless Chromium (Debian package `chromium`): fails if an
+# image does not decode, a link inside the report is broken or the console logs an error.
+REPORT ?= report
+check-report: $(STAMP)
+	rm -rf $(REPORT)
+	$(BIN)/retrocost reproduce --quick --out $(REPORT)
+	$(BIN)/python -m retrocost.report.browser_check $(REPORT)
 
 clean:
 	rm -rf $(VENV) report build src/*.egg-info
