@@ -74,6 +74,28 @@ class BatchSimulationResult(_BatchCounts):
         True if the compiled batch kernel ran the batch.
     workers : int
         Threads used.
+
+    Methods
+    -------
+    run(i)
+        Run `i` as a `SimulationResult`.
+    plot(title=None, max_runs=50)
+        z and u of up to `max_runs` runs overlaid.
+    nruns, nsteps, failed
+        Properties: run and sample counts, the runs that stopped early.
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct, retrocost as rc
+    >>> G = ct.ss([[0.3, 0.2], [0.1, 0.6]], [[0], [1]], [[1, 0]], 0, dt=1)
+    >>> plants = [ct.ss(s * G.A, G.B, G.C, G.D, dt=1) for s in (0.9, 1.0, 1.1)]
+    >>> ctl = rc.RCAC(4, rc.markov_parameters(G, 2), integrator=True)
+    >>> res = rc.simulate_batch(plants, ctl, np.ones((300, 1)))
+    >>> res.nruns, res.nsteps, res.z.shape
+    (3, 300, (3, 300, 1))
+    >>> bool(res.failed.any())
+    False
+    >>> one = res.run(1)                                    # a SimulationResult
     """
 
     time: np.ndarray
@@ -129,6 +151,25 @@ class BatchCorrectedModelResult(_BatchCounts):
         Model state, parameters and P at the end of each run.
     fast : bool
     workers : int
+
+    Methods
+    -------
+    plot(title=None, max_runs=50)
+        z and v of up to `max_runs` runs overlaid.
+    nruns, nsteps, failed
+        Properties: run and sample counts, the runs that stopped early.
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct, retrocost as rc
+    >>> G = ct.ss([[0.5]], [[1.0]], [[1.0]], 0, dt=1)
+    >>> k = np.arange(400)
+    >>> Y = np.stack([ct.forced_response(G, T=k, U=np.sin(f * k)).outputs.reshape(-1, 1)
+    ...               for f in (0.2, 0.3)])                 # two records (nruns, nsteps, ny)
+    >>> est = rc.InputReconstructor(G, 4, nf=2).corrected
+    >>> res = rc.run_batch(est, Y)
+    >>> res.nruns, res.v.shape
+    (2, (2, 400, 1))
     """
 
     time: np.ndarray

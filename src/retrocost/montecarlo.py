@@ -53,6 +53,22 @@ class MonteCarloResult:
         ``"serial"`` or the scheduler address.
     nworkers : int
         Workers used (1 when serial).
+
+    Methods
+    -------
+    runs_per_second
+        Property: runs per second of wall time.
+
+    Examples
+    --------
+    >>> import numpy as np, retrocost as rc
+    >>> def draw(index, seedseq, scale):
+    ...     return scale * np.random.default_rng(seedseq).standard_normal()
+    >>> res = rc.monte_carlo(draw, 8, seed=1, args=(2.0,))
+    >>> len(res.results), res.backend, res.nworkers
+    (8, 'serial', 1)
+    >>> res.results == rc.monte_carlo(draw, 8, seed=1, args=(2.0,)).results   # reproducible
+    True
     """
 
     results: list

@@ -31,6 +31,24 @@ class SimulationResult:
         Plant state at each sample (before the update).
     theta : ndarray, shape (nsteps, ltheta) or None
         Controller parameters after each step.
+
+    Methods
+    -------
+    plot(title=None, logz=False)
+        Figure of z (|z| on a log scale with `logz`), u (and the applied u under
+        saturation) and theta.
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct, retrocost as rc
+    >>> G = ct.ss([[0.3, 0.2], [0.1, 0.6]], [[0], [1]], [[1, 0]], 0, dt=1)
+    >>> ctl = rc.RCAC(4, rc.markov_parameters(G, 2), integrator=True)
+    >>> res = rc.simulate(G, ctl, r=np.ones(300))
+    >>> res.z.shape, res.u.shape, res.nsteps
+    ((300, 1), (300, 1), 300)
+    >>> bool(abs(res.z[-50:]).max() < 1e-8)
+    True
+    >>> fig = res.plot(title="step command")
     """
 
     time: np.ndarray

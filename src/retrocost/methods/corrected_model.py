@@ -311,6 +311,23 @@ class CorrectedModelResult:
     xhat : ndarray (nsteps, nx)
         Model state at each sample (before its update).
     theta : ndarray (nsteps, ltheta)
+
+    Methods
+    -------
+    plot(title=None, v_true=None)
+        Figure of y and yhat, z, v (with its truth if given) and theta.
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct, retrocost as rc
+    >>> G = ct.ss([[0.5]], [[1.0]], [[1.0]], 0, dt=1)
+    >>> u = np.sin(0.3 * np.arange(400))
+    >>> y = ct.forced_response(G, T=np.arange(400), U=u).outputs.reshape(-1, 1)
+    >>> res = rc.InputReconstructor(G, 4, nf=2).corrected.run(y)   # the shared loop
+    >>> res.yhat.shape, res.v.shape
+    ((400, 1), (400, 1))
+    >>> bool(np.sqrt(np.mean(res.z[-80:] ** 2)) < 0.05)
+    True
     """
 
     time: np.ndarray

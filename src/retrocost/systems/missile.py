@@ -607,6 +607,21 @@ class EngagementResult:
         Time of closest approach, s.
     intercepted : bool
         False if the run hit `t_max` before the range started to grow.
+    label : str
+        Legend name of the run.
+
+    Methods
+    -------
+    plot(axes=None)
+        Trajectories, accelerations and fin commands (`plot_engagements`).
+
+    Examples
+    --------
+    >>> from retrocost.experiments.ch10_missile import (MissileSetup, _example_case,
+    ...                                                 engage)
+    >>> res = engage(MissileSetup(), _example_case(), "nominal", "autopilot", q_noise_deg=0)
+    >>> res.intercepted, bool(res.miss < 1.0)
+    (True, True)
     """
 
     time: np.ndarray

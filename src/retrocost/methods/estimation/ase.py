@@ -207,6 +207,28 @@ class StateEstimateResult(CorrectedModelResult):
     xhat : ndarray (nsteps, nx)
         ``xhat[k]``: the estimate of x(k), from the measurements before k.
     theta : ndarray (nsteps, ltheta)
+
+    Methods
+    -------
+    errors(x_true)
+        xhat - x, shape (nsteps, nx).
+    plot(title=None, x_true=None, v_true=None, state_names=None)
+        One panel per state (with its truth if given), then v.
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct, retrocost as rc
+    >>> from retrocost.core.model_copy import LinearModelCopy
+    >>> G = ct.ss([[0.9, 0.1], [0.0, 0.8]], [[0.0], [1.0]], [[1.0, 0.0]], 0, dt=1)
+    >>> w = np.sin(0.2 * np.arange(800))                   # the unknown input
+    >>> out = ct.forced_response(G, T=np.arange(800), U=w, return_x=True)
+    >>> ase = rc.AdaptiveStateEstimator(LinearModelCopy(G, v_inputs=[0], w_inputs=[]), nc=4,
+    ...                                 nf=4)
+    >>> res = ase.run(out.outputs.reshape(-1, 1))
+    >>> res.xhat.shape, res.v.shape                         # xhat[k] estimates x(k)
+    ((800, 2), (800, 1))
+    >>> res.errors(out.states.T).shape                      # xhat - x
+    (800, 2)
     """
 
     def errors(self, x_true) -> np.ndarray:

@@ -305,6 +305,28 @@ class InputReconstructionResult:
     xhat : ndarray (nsteps, nx) or None
         State estimate held at sample k (see the producing class for its time).
     theta : ndarray (nsteps, ltheta) or None
+
+    Methods
+    -------
+    error(u)
+        u_hat(k) - u(k - delay), shape (nsteps - delay, nu).
+    recon_rel_error_tail(u, fraction=0.2)
+        The relative RMS error on the record's tail (`recon_rel_error_tail`).
+    plot(u=None, title=None, window=None, span=100)
+        u and u_hat at the start and the end; the errors on log scales.
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct, retrocost as rc
+    >>> G = ct.ss([[0.5]], [[1.0]], [[1.0]], 0, dt=1)
+    >>> u = np.sin(0.3 * np.arange(600))
+    >>> y = ct.forced_response(G, T=np.arange(600), U=u).outputs
+    >>> res = rc.InputReconstructor(G, 4, nf=2).run(y)
+    >>> res.u_hat.shape, res.delay
+    ((600, 1), 0)
+    >>> bool(res.recon_rel_error_tail(u) < 0.05)
+    True
+    >>> fig = res.plot(u)
     """
 
     time: np.ndarray

@@ -157,6 +157,31 @@ class HammersteinResult:
         Step 1 (None when `linear` was given).
     reconstruction : CorrectedModelResult
         Step 2's reconstruction loop.
+
+    Methods
+    -------
+    predict(u)
+        The model's output Lhat(Hhat(u)) from zero state.
+    plot(true_map=None, true_linear=None, title=None)
+        Lhat's frequency response and Hhat against the truth (Figs. 3.7-3.12).
+    plot_reconstruction(v_true=None, title=None, window=300)
+        The reconstruction of v from the harmonic record.
+
+    Examples
+    --------
+    >>> import numpy as np, retrocost as rc
+    >>> from retrocost import systems
+    >>> from retrocost.systems.block_structured import HammersteinSystem
+    >>> S = HammersteinSystem(systems.block_mp(), systems.NONLINEARITIES["saturation"])
+    >>> rng = np.random.default_rng(0)
+    >>> u = 2.5 * rng.standard_normal(3000)
+    >>> uh = 5.0 * np.sin(2 * np.pi * np.arange(2000) / 100)        # the harmonic record
+    >>> res = rc.identify_hammerstein(u=u, y=S.simulate(u), u_harmonic=uh,
+    ...                               y_harmonic=S.simulate(uh), period=100)
+    >>> uv = rng.uniform(-5, 5, 1000)
+    >>> yv = S.simulate(uv)
+    >>> bool(np.std(res.predict(uv) - yv) < 0.2 * np.std(yv))
+    True
     """
 
     linear: ct.TransferFunction

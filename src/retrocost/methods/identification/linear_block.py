@@ -238,6 +238,21 @@ class LinearBlockResult:
     theta : ndarray (nsteps, 2 nc)
         Parameters after each step.
     nc : int
+
+    Methods
+    -------
+    coefficients(k=-1), transfer_function(k=-1)
+        Lhat after step k, as (b, a) in powers of q^-1 or a `control.TransferFunction`.
+    z_rms_tail(fraction=0.2)
+        RMS of the residual on the record's tail.
+    plot(title=None, window=120)
+        y and yhat at the end, z with its moving RMS, and theta.
+
+    Examples
+    --------
+    `identify_wiener` returns one as ``linear_run`` (see `WienerResult`):
+
+    >>> res.linear_run.transfer_function()                 # doctest: +SKIP
     """
 
     time: np.ndarray

@@ -467,6 +467,25 @@ class ModelRefinementResult(CorrectedModelResult):
         Retrospective reconstruction of the subsystem output one step back.
     y0hat : ndarray (nsteps, ny0)
         Model signal that drove the subsystem (empty for ``structure="parameter"``).
+
+    Methods
+    -------
+    plot(title=None, truth=None, labels=None, dt=None)
+        Residual z, the reconstructed v, and the estimates (with their truth);
+        time in seconds when `dt` is given.
+
+    Examples
+    --------
+    >>> import numpy as np, retrocost as rc
+    >>> from retrocost import systems
+    >>> mc = systems.sdof_compliance()                      # x'' model with compliance s = v
+    >>> w = 1.0 + 0.5 * np.random.default_rng(0).standard_normal((2000, 1))     # force, N
+    >>> mr = rc.ModelRefinement(mc, structure="parameter", Rtheta=1e5, v_limits=(0.05, 5.0))
+    >>> res = mr.run(mr.predict(w, [0.5]), w)               # data of the true s = 0.5 m/N
+    >>> res.estimates.shape
+    (2000, 1)
+    >>> bool(abs(res.estimates[-1, 0] - 0.5) < 1e-3)
+    True
     """
 
     estimates: np.ndarray = None

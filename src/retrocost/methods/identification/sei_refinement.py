@@ -206,6 +206,20 @@ class SEIRefinementResult:
         Fitted SEI exchange-current density [A/m^2].
     G : ndarray
         Exposure [m per A/m^2].
+
+    Methods
+    -------
+    plot(L_true=None, j0_true=None, title=None)
+        Thickness (with its truth), voltage residual and fitted j0 over time (h).
+
+    Examples
+    --------
+    The chapter VI experiment builds one from PyBaMM data (the ``battery`` extra):
+
+    >>> from retrocost.experiments import Context, get     # doctest: +SKIP
+    >>> out = get("battery-sei")(Context(quick=True))      # doctest: +SKIP
+    >>> sorted(out.figures)                                # doctest: +SKIP
+    ['sei_identification', 'validation']
     """
 
     t: np.ndarray

@@ -107,6 +107,21 @@ class SymmetryResult:
     depth : ndarray (npts,)
         folded beta at each point (0 for an exact symmetry).
     period : int
+
+    Methods
+    -------
+    even
+        Property: two points per half period (an even map's extra symmetry).
+    plot(ax=None, title=None)
+        beta(k) against the window start, the points marked (Figs. 3.6, 7.4).
+
+    Examples
+    --------
+    >>> import numpy as np, retrocost as rc
+    >>> y = np.sin(2 * np.pi * (np.arange(1000) - 7.0) / 100) ** 3   # peaks at 32 (mod 50)
+    >>> s = rc.symmetry_search(y, period=100)
+    >>> round(float(s.points[0]), 1), s.even
+    (32.0, False)
     """
 
     beta: np.ndarray

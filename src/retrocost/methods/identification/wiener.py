@@ -66,6 +66,29 @@ class WienerResult:
     linear_run : LinearBlockResult
         Step 2 with the chosen map.
     candidate_maps, candidate_runs : list
+
+    Methods
+    -------
+    predict(u)
+        The model's output What(Lhat(u)) from zero state.
+    plot(true_map=None, true_linear=None, title=None)
+        What and Lhat's frequency response against the truth (Figs. 7.6-7.8).
+
+    Examples
+    --------
+    >>> import numpy as np, retrocost as rc
+    >>> from retrocost import systems
+    >>> from retrocost.systems.block_structured import WienerSystem
+    >>> S = WienerSystem(systems.block_mp(), systems.NONLINEARITIES["deadzone"])
+    >>> rng = np.random.default_rng(0)
+    >>> u = 2.0 * rng.standard_normal(3000)
+    >>> uh = 5.0 * np.sin(2 * np.pi * np.arange(1000) / 100)        # the harmonic record
+    >>> res = rc.identify_wiener(u_harmonic=uh, y_harmonic=S.simulate(uh), u=u,
+    ...                          y=S.simulate(u), period=100)
+    >>> uv = 2.0 * rng.standard_normal(1000)
+    >>> yv = S.simulate(uv)
+    >>> bool(np.std(res.predict(uv) - yv) < 0.2 * np.std(yv))
+    True
     """
 
     linear: ct.TransferFunction
