@@ -136,7 +136,11 @@ def test_command_names_existing_experiments_and_options(page, cmd, reason):
     from retrocost import cli
     from retrocost.experiments import match, registry
     parser = cli._parser()
-    args, extras = parser.parse_known_args(shlex.split(cmd)[1:])
+    try:
+        args, extras = parser.parse_known_args(shlex.split(cmd)[1:])
+    except SystemExit as exc:                  # --version, --help
+        assert exc.code == 0, cmd
+        return
     assert not extras, f"{cmd}: unknown arguments {extras}"
     if args.command == "run":
         exps = registry()
@@ -156,7 +160,11 @@ def test_command_runs(page, cmd, reason, tmp_path, monkeypatch, capsys):
         pytest.skip(reason)
     from retrocost.cli import main
     monkeypatch.chdir(tmp_path)
-    assert main(_quick_argv(cmd)) == 0, capsys.readouterr().err
+    try:
+        code = main(_quick_argv(cmd))
+    except SystemExit as exc:                  # --version, --help
+        code = exc.code
+    assert code == 0, capsys.readouterr().err
 
 
 def test_fast_commands_run(tmp_path, monkeypatch, capsys):
