@@ -10,7 +10,7 @@ Rules (also in CONTRIBUTING.md, "Docs that work"):
    bench`` -- must name existing experiments and options: checked for all of them here (no
    run), and run in its quick form (``--quick`` added, ``--runs`` capped at 4) in a temporary
    folder by the slow test. Not run: templates (an all-caps placeholder such as NAME, DIR, N,
-   or optional parts in [brackets]), the whole suite (``reproduce`` without ``--only``), and
+   or optional parts in [brackets]), a bare mention (`retrocost run` in a sentence), the whole suite (``reproduce`` without ``--only``), and
    lines whose comment says "not run by the docs test".
 3. The docs stand alone: no references to files outside the repository (ALGORITHMS.md,
    DESIGN.md, ../shared) or to issue numbers; "seed" means only the random seed (write "the
@@ -79,6 +79,8 @@ def commands():
             reason = f"marked in the docs: {comment.strip()}"
         elif _PLACEHOLDER.search(cmd[len("retrocost"):]):
             reason = "a template with placeholders"
+        elif cmd in ("retrocost run", "retrocost reproduce"):
+            reason = "names the sub-command, not a complete command"
         elif cmd.split()[1:2] == ["reproduce"] and "--only" not in cmd:
             reason = "the whole suite (the slow test of test_experiment_checks.py runs it)"
         out.append((page, cmd, reason))
@@ -131,7 +133,8 @@ def test_the_docs_have_commands_and_blocks():
                                                for c in _COMMANDS])
 def test_command_names_existing_experiments_and_options(page, cmd, reason):
     """Every command parses, its names match experiments and the options are taken (no run)."""
-    if reason == "a template with placeholders":
+    if reason in ("a template with placeholders",
+                  "names the sub-command, not a complete command"):
         pytest.skip(reason)
     from retrocost import cli
     from retrocost.experiments import match, registry
