@@ -119,12 +119,13 @@ def test_index_says_what_was_verified(report):
     assert "2 of 3 passed" in html.replace("<strong>", "").replace("</strong>", "")
     assert "could not be had" in html                      # the known difference
     assert "chapter-IX.html#_test-report-b" in html        # the failed check, linked
-    assert "Chapter II: Input reconstruction" in html      # headings with chapter titles
+    assert "Chapter II: Adaptive Forward-Propagating Input Reconstruction" in html
 
 
 def test_chapter_page(report):
     html = (report / "chapter-II.html").read_text()
-    assert "<h1>Chapter II: Input reconstruction</h1>" in html
+    assert "<h1>Chapter II: Adaptive Forward-Propagating Input Reconstruction for Nonminimum " \
+           "Phase Systems</h1>" in html
     assert "<th>target</th><th>measured</th><th>unit</th><th>source</th><th>pass</th>" in html
     assert "dissertation Fig. 2.3: 0.5" in html and "within 3 ± 0" in html
     p = _parse(report / "chapter-II.html")

@@ -285,6 +285,8 @@ def _cmd_reproduce(args) -> int:
 
 
 def _record_line(rec, source_kind) -> str:
+    """One experiment in the reproduce log: its checks by source; the dissertation's values
+    and every failed check spelled out; what it does not reproduce."""
     if rec.error:
         return f"  FAILED  {rec.name}: {rec.error}"
     ok, n = rec.checks_passed, len(rec.checks)
@@ -294,11 +296,13 @@ def _record_line(rec, source_kind) -> str:
         kinds[k] = kinds.get(k, 0) + 1
     against = " ".join(f"{k}{v}" for k, v in sorted(kinds.items()))
     mark = "ok    " if ok == n and n else "FAILED"
-    line = f"  {mark}  {rec.name:26s} {ok}/{n} checks ({against})  {rec.seconds:6.1f} s"
-    bad = [c for c in rec.checks if not c["passed"]]
-    for c in bad:
-        line += "\n" + _check_line(c)
-    return line
+    lines = [f"  {mark}  {rec.name:26s} {ok}/{n} checks ({against})  {rec.seconds:6.1f} s"]
+    for c in rec.checks:
+        if not c["passed"] or source_kind(c["source"]) == "dissertation":
+            lines.append("      " + _check_line(c).strip())
+    if rec.not_reproduced:
+        lines.append(f"      not reproduced: {rec.not_reproduced}")
+    return "\n".join(lines)
 
 
 def _print_verdict(records, source_kind, chapter_file) -> None:

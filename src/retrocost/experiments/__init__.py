@@ -34,17 +34,21 @@ OPTIONS = ("runs", "workers", "scheduler")
 #: Chapter titles of the dissertation (its table of contents), for the report's headings.
 CHAPTER_TITLES = {
     "I": "Introduction",
-    "II": "Input reconstruction",
-    "III": "Hammerstein identification",
-    "IV": "Model refinement",
-    "V": "Model refinement: RLC circuit, parameter estimation, thermosphere",
-    "VI": "Subsystem identification: battery SEI film growth",
-    "VII": "Wiener identification",
-    "VIII": "Adaptive state estimation",
-    "IX": "Retrospective cost adaptive control",
-    "X": "Missile autopilot augmentation",
-    "XI": "Adaptive PID control",
-    "XII": "Measured data",
+    "II": "Adaptive Forward-Propagating Input Reconstruction for Nonminimum Phase Systems",
+    "III": "Application of Input Reconstruction to Semi-Parametric Identification of "
+           "Hammerstein Systems",
+    "IV": "Model Refinement",
+    "V": "Application of Model Refinement to the Ionosphere and Thermosphere",
+    "VI": "Retrospective-Cost Subsystem Identification: battery film growth",
+    "VII": "Application of Model Refinement to Semi-Parametric Identification of Wiener "
+           "Systems",
+    "VIII": "Adaptive State Estimation for Nonminimum-Phase Systems with Uncertain Harmonic "
+            "Inputs",
+    "IX": "Adaptive Control",
+    "X": "Application of Adaptive Control to a Seeker-Guided 2D Missile with Unmodeled "
+         "Aerodynamics",
+    "XI": "Application of Adaptive Control to Proportional Integral Derivative Problems",
+    "XII": "Measured data (beyond the dissertation)",
 }
 
 
