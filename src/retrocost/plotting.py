@@ -115,14 +115,18 @@ def time_axis(n: int, dt=None):
 
 
 def moving_rms(x, window: int) -> np.ndarray:
-    """RMS of `x` over a trailing window of `window` samples (all columns pooled), shape (n,)."""
+    """RMS of `x` over a trailing window of `window` samples (all columns pooled), shape (n,).
+
+    Computed by direct window sums (a convolution), not a running cumulative sum, so
+    errors that fall by twenty orders of magnitude keep their small values.
+    """
     x = np.asarray(x, dtype=float)
     x2 = (x.reshape(x.shape[0], -1) ** 2).mean(axis=1)
+    x2 = np.where(np.isfinite(x2), x2, 0.0)
     window = max(1, min(int(window), x2.size))
-    c = np.concatenate([[0.0], np.cumsum(np.where(np.isfinite(x2), x2, 0.0))])
-    n = np.arange(1, x2.size + 1)
-    lo = np.maximum(n - window, 0)
-    return np.sqrt((c[n] - c[lo]) / (n - lo))
+    sums = np.convolve(x2, np.ones(window))[: x2.size]
+    counts = np.minimum(np.arange(1, x2.size + 1), window)
+    return np.sqrt(sums / counts)
 
 
 def log_ylim(ax, *arrays, skip: int = 0, decades: float | None = None) -> None:
@@ -141,6 +145,22 @@ def log_ylim(ax, *arrays, skip: int = 0, decades: float | None = None) -> None:
     if lo >= hi:
         lo = hi / 10.0
     ax.set_ylim(lo / 2.0, hi * 2.0)
+
+
+_TEX = ((r"\bar\Omega", "Omega-bar"), (r"\hat u", "u-hat"), (r"\hat y", "y-hat"),
+        (r"\hat v", "v-hat"), (r"\hat x", "x-hat"), (r"\hat G", "G-hat"),
+        (r"\hat\theta", "theta-hat"), (r"\epsilon", "epsilon"), (r"\Omega", "Omega"),
+        (r"\theta", "theta"), (r"\beta", "beta"), (r"\phi", "phi"), (r"\mu", "mu"),
+        (r"\subset", "in"), (r"\dagger", "-dagger"), (r"\infty", "inf"), (r"\,", " "))
+
+
+def plain_text(text: str) -> str:
+    r"""A matplotlib title or label as plain text: ``$\bar\Omega$`` -> ``Omega-bar``."""
+    out = text or ""
+    for tex, word in _TEX:
+        out = out.replace(tex, word)
+    out = out.replace("$", "").replace("{", "").replace("}", "").replace("\\", "")
+    return " ".join(out.split())
 
 
 def legend_outside(ax, **kwargs):
@@ -186,4 +206,4 @@ def plot_theta(ax, t, theta, *, labels=None, top: int = 5, ylabel: str = r"$\the
         legend_outside(ax, fontsize="x-small")
     return shown
 
-__all__ += ["time_axis", "moving_rms", "log_ylim", "legend_outside", "plot_theta"]
+__all__ += ["time_axis", "moving_rms", "log_ylim", "legend_outside", "plot_theta", "plain_text"]

@@ -23,7 +23,8 @@ from ..methods.estimation.fir_inverse import (_seed_matrices, fir_partial_invers
 from ..methods.estimation.input_reconstruction import (InputReconstructionResult,
                                                        InputReconstructor,
                                                        recon_rel_error_tail)
-from ..plotting import legend_outside, log_ylim, moving_rms, new_figure, plot_bode, rms_tail
+from ..plotting import (legend_outside, log_ylim, moving_rms, new_figure, plain_text, plot_bode,
+                        rms_tail)
 from . import Check, Context, Outcome, Table, experiment
 from .checks import dissertation, library
 
@@ -233,7 +234,7 @@ def _openloop(ctx: Context, key: str, omegas, title: str) -> Outcome:
     table = Table(["method", "delay (samples)", "||eps(Omega-bar)||", "||eps(Omega)||",
                    "recon_rel_error_tail", "peak |u_hat|"], rows,
                   title=f"{_plain(title)}: fit errors and reconstruction, every method")
-    notes = (f"Seed plant, seed input, Omega-bar = {list(omegas)}, FIR order ell = 2 l = {ell} "
+    notes = (f"Plant and input of the dissertation, Omega-bar = {[float(w) for w in omegas]}, FIR order ell = 2 l = {ell} "
              f"(the order is not stated in the dissertation; see docs). The dissertation reports ||eps|| = "
              f"{DISSERTATION_FIT_ERROR[key]:g} and a transient of about +-{DISSERTATION_TRANSIENT_PEAK[key]:g}.")
     return Outcome(metrics, {"u_uhat": fig_u, "bode": bode, "order_scan": fig_scan}, notes,
@@ -242,10 +243,7 @@ def _openloop(ctx: Context, key: str, omegas, title: str) -> Outcome:
 
 def _plain(title: str) -> str:
     """A mathtext title as plain text (for tables and captions)."""
-    for a, b in ((r"$\bar\Omega$", "Omega-bar"), (r"$\Omega$", "Omega"),
-                 (r"\subset", "in"), ("$", "")):
-        title = title.replace(a, b)
-    return title
+    return plain_text(title)
 
 
 def _phi_condition(G, order, omegas) -> float:

@@ -21,6 +21,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..plotting import plain_text
 from . import Context, Outcome, Table, get
 from .checks import evaluate_checks
 
@@ -154,6 +155,7 @@ def run_experiment(name: str, out, *, quick: bool = False, seed: int = 0,
     for fig_name, fig in outcome.figures.items():
         path = folder / f"{fig_name}.png"
         caption = (outcome.captions or {}).get(fig_name) or figure_title(fig)
+        caption = plain_text(caption)
         fig.savefig(path, dpi=110)
         figures.append(path.name)
         if caption:
@@ -166,7 +168,7 @@ def run_experiment(name: str, out, *, quick: bool = False, seed: int = 0,
             w = csv.writer(fh)
             w.writerow(table.header)
             w.writerows([[_csv_cell(c) for c in row] for row in table.rows])
-        table_info.append({"name": tname, "file": path.name, "title": table.title,
+        table_info.append({"name": tname, "file": path.name, "title": plain_text(table.title),
                            "header": [str(h) for h in table.header],
                            "rows": [[_json_cell(c) for c in row] for row in table.rows],
                            "per_run": bool(table.per_run)})
@@ -192,8 +194,8 @@ def figure_title(fig) -> str:
     sup = getattr(fig, "_suptitle", None)
     text = sup.get_text().strip() if sup is not None else ""
     if text:
-        return text
-    titles = [ax.get_title().strip() for ax in fig.axes]
+        return plain_text(text)
+    titles = [plain_text(ax.get_title()) for ax in fig.axes]
     titles = [t for t in titles if t]
     return "; ".join(dict.fromkeys(titles))
 

@@ -57,7 +57,14 @@ summary { cursor: pointer; } pre { overflow-x: auto; background: #f6f8fa; paddin
 code { font-family: ui-monospace, Menlo, monospace; font-size: 0.92em; }
 blockquote { border-left: 3px solid #ccc; margin-left: 0; padding-left: 0.8em; color: #444; }
 @media (max-width: 600px) { body { padding: 0.5em 0.6em 2em; font-size: 15px; }
-       td, th { padding: 2px 4px; } }
+       td, th { padding: 2px 4px; }
+       table.checks, table.checks tbody, table.checks tr, table.checks td { display: block; }
+       table.checks thead { display: none; }
+       table.checks tr { border: 1px solid #d5d5d5; margin: 0 0 0.6em; padding: 0.2em 0.4em; }
+       table.checks td { border: none; padding: 1px 0; text-align: left; white-space: normal; }
+       table.checks td::before { content: attr(data-label) ": "; color: #666;
+                                 font-family: system-ui, sans-serif; font-weight: normal; }
+       code { word-break: break-all; } }
 """
 
 _SPREAD = ("median", "p10", "p90", "min", "max", "mean", "std", "nonfinite")
@@ -103,6 +110,7 @@ def clean_notes(text: str) -> str:
     text = _ARRAY.sub(r"\1", text)
     text = re.sub(r"\s*\n\s*", " ", text).strip()
     text = _LONG_FLOAT.sub(lambda m: fmt_number(float(m.group(0))), text)
+    text = re.sub(r"\[\s+", "[", re.sub(r"\s+\]", "]", re.sub(r"\s+,", ",", text)))
     return re.sub(r" {2,}", " ", text)
 
 
@@ -224,12 +232,13 @@ def _checks_table(rec) -> str:
             "</tr></thead><tbody>"]
     for c in rec.checks:
         ok = bool(c["passed"])
-        rows.append(f"<tr><td><code>{_esc(c['metric'])}</code></td>"
-                    f"<td class='num'>{_check_target(c)}</td>"
-                    f"<td class='num'>{fmt_number(c.get('measured'))}</td>"
-                    f"<td>{_esc(c.get('unit', ''))}</td><td>{_esc(c.get('source', ''))}</td>"
-                    f"<td class='{'pass' if ok else 'fail'}'>{'pass' if ok else 'FAIL'}</td>"
-                    "</tr>")
+        rows.append(f"<tr><td data-label='metric'><code>{_esc(c['metric'])}</code></td>"
+                    f"<td class='num' data-label='target'>{_check_target(c)}</td>"
+                    f"<td class='num' data-label='measured'>{fmt_number(c.get('measured'))}</td>"
+                    f"<td data-label='unit'>{_esc(c.get('unit', '')) or '-'}</td>"
+                    f"<td data-label='source'>{_esc(c.get('source', ''))}</td>"
+                    f"<td class='{'pass' if ok else 'fail'}' data-label='pass'>"
+                    f"{'pass' if ok else 'FAIL'}</td></tr>")
     rows.append("</tbody></table></div>")
     return "\n".join(rows)
 
@@ -399,13 +408,15 @@ def _verification_summary(records) -> str:
     parts.append("</tbody></table></div>")
     parts.append(
         "<p>The dissertation's text is available for chapters I and II only; of chapters III to "
-        "XI it gives the titles, captions and a few settings (orders, weights, Monte Carlo "
-        "sizes). So only chapter II's numbers (fit errors and transient peaks of Figs. "
-        "2.2-2.9) can be compared with values the dissertation gives; every other target is "
-        "a criterion this library commits to (convergence, error bounds, comparisons with "
-        "baselines run on the same data), marked <em>reconstructed</em> in its source. "
-        "Each experiment's own page says which settings are transcribed and which are "
-        "reconstructed.</p>")
+        "XI it gives the titles, the captions and a few settings (orders, weights, Monte Carlo "
+        "sizes). So the values compared with the dissertation are chapter II's fit errors and "
+        "transient peaks (Figs. 2.2-2.9) and a few statements of the captions (the admissible "
+        "half plane of Fig. 2.12, the extra symmetry of an even map in Fig. 3.4, the "
+        "convergence time of Figs. 5.12-5.13); every other target is a criterion this library "
+        "commits to (convergence, error bounds, comparisons with baselines run on the same "
+        "data), marked <em>reconstructed</em> in its source and set near what the experiment "
+        "measures, so that a regression fails it. Each experiment's docs page says which "
+        "settings are transcribed and which are reconstructed.</p>")
     if gaps:
         parts.append("<h3>Known differences from the dissertation</h3><p>Results the "
                      "dissertation reports that these experiments do not reproduce (their "
