@@ -148,7 +148,7 @@ def _response_figure(results, case: _Case):
     for j in range(lz):
         sub = "" if lz == 1 else f"$_{j + 1}$"
         row = {p: axes[len(panels) * j + i] for i, p in enumerate(panels)}
-        row["y"].plot(t, any_res.r[:, j], color="k", lw=0.8, label="r" + sub)
+        row["y"].plot(t, any_res.r[:, j], color="k", lw=0.8, label="command r")
         for name, res in results.items():
             style, lw = METHOD_STYLE.get(name, ("-", 0.9))
             label = METHOD_LABEL.get(name, name)
@@ -162,7 +162,7 @@ def _response_figure(results, case: _Case):
             row["ua"].set_ylabel(f"(c) applied sat(u){sub}")
             lo, hi = (np.broadcast_to(b, (lz,))[j] for b in case.u_limits)
             for ax in (row["u"], row["ua"]):
-                ax.axhline(lo, color="r", lw=0.6, ls="--")
+                ax.axhline(lo, color="r", lw=0.6, ls="--", label="saturation limits")
                 ax.axhline(hi, color="r", lw=0.6, ls="--")
             span = hi - lo
             row["u"].set_ylim(lo - 1.5 * span, hi + 1.5 * span)
@@ -174,8 +174,13 @@ def _response_figure(results, case: _Case):
         ymax = 1.6 * float(np.abs(any_res.r[:, j]).max())
         row["y"].set_ylim(-ymax, ymax)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize="small",
-               frameon=False)
+    for h, lab in zip(*axes[1].get_legend_handles_labels()):
+        if lab == "saturation limits":
+            handles.append(h)
+            labels.append(lab)
+            break
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4),
+               fontsize="small", frameon=False)
     axes[0].set_title(case.title, fontsize="medium")
     axes[-1].set_xlabel(xlabel)
     return fig

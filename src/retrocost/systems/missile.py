@@ -653,7 +653,7 @@ def plot_engagements(results, *, axes=None, title: str | None = None):
     for res in results:
         lab = res.label or "missile"
         line, = axes[0].plot(res.x[:, 5] / 1e3, res.x[:, 4] / 1e3,
-                             label=f"{lab} (miss {res.miss:.2f} m)")
+                             label=f"{lab} (miss {res.miss:.3g} m)")
         c = line.get_color()
         axes[1].plot(res.time, res.a_n / G0, color=c, label=f"a_n {lab}")
         axes[1].plot(res.time, res.a_c / G0, ":", color=c, lw=0.9, label=f"a_c {lab}")

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..._validation import check_int, fail
 from ...core.lti import as_discrete_ss
-from ...plotting import new_figure, plot_signals
+from ...plotting import log_ylim, moving_rms, new_figure, plot_signals
 from ..control.rcac import RCAC
 from ..corrected_model import CorrectedModel, CorrectedModelResult
 from .harmonic import Harmonic, fit_harmonic, steady_start
@@ -237,9 +237,15 @@ class HammersteinResult:
         tail = slice(max(0, t.size - window), t.size)
         az = np.abs(r.z[:, 0])
         floor = max(1e-12 * az.max(), 1e-300)
-        axes[0].semilogy(t, np.maximum(az, floor), lw=0.7)
-        axes[0].set_ylabel("|z|")
+        w = max(5, t.size // 50)
+        axes[0].semilogy(t, np.maximum(az, floor), lw=0.5, color="0.65", label="|z|")
+        axes[0].semilogy(t, np.maximum(moving_rms(r.z, w), floor), lw=1.3, color="C0",
+                         label=f"RMS over {w} samples")
+        log_ylim(axes[0], az, skip=1)
+        axes[0].set_ylabel(r"|z| = |$\hat y - y$|")
         axes[0].grid(True, alpha=0.3)
+        axes[0].legend(fontsize="x-small", loc="upper right")
+        axes[0].set_xlabel("k (samples)")
         plot_signals(axes[1], t[tail], r.y[tail], label="y", ylabel="output", lw=0.9)
         plot_signals(axes[1], t[tail], r.yhat[tail], label=r"$\hat y$", style="--", lw=0.9)
         if v_true is not None:
