@@ -41,7 +41,7 @@ N_CHECK = 3               # runs repeated through the streaming loop
                     "runs whose noise-free tail error is below 2 % of the command")),
                 Check("e_rms_tail_median_rel", "<=", 0.009, source=library(
                     "median tail RMS of y - r without the noise, over the command; measured "
-                    "3.0e-3 quick")),
+                    "3.0e-3 (256 runs and quick)")),
                 Check("batch_vs_stream_max_abs_diff", "<=", 1e-10, source=library(
                     "the batch kernel gives the streaming loop's u to rounding"))])
 def rcac_mc_noise(ctx: Context) -> Outcome:

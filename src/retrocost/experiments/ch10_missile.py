@@ -275,9 +275,9 @@ def _nominal_run(index, seedseq, setup):
                 Check("miss_rcac", "<=", 0.07, unit="m", source=library(
                     "the single engagement of Figs. 10.1-10.5; measured 0.022 (autopilot 0.32)")),
                 Check("miss_median_rcac", "<=", 0.08, unit="m", source=library(
-                    "median over the runs of Table 10.2; measured 0.026 (20 runs)")),
+                    "median over the runs of Table 10.2; measured 0.030 (100 runs), 0.026 (quick, 20)")),
                 Check("miss_median_rcac_over_autopilot", "<=", 0.6, source=library(
-                    "the augmentation lowers the autopilot's median miss; measured 0.30")),
+                    "the augmentation lowers the autopilot's median miss; measured 0.21, 0.30 quick")),
                 Check("fin_tv_penalty_over_nopenalty", "<=", 0.95, source=library(
                     "the oscillation penalty of Figs. 10.4-10.5 lowers the fin activity; "
                     "measured 0.79"))])
@@ -373,12 +373,12 @@ def _perturbed_run(index, seedseq, setup, cases, q_noise_deg):
                     "(autopilot 0.94)")),
                 Check("miss_median_rcac", "<=", 0.12, unit="m", source=library(
                     "median over every run and perturbation of Tables 10.3-10.4; measured "
-                    "0.046 (20 runs)")),
+                    "0.051 (100 runs), 0.046 (quick, 20)")),
                 Check("miss_median_rcac_over_autopilot", "<=", 0.5, source=library(
                     "the augmentation lowers the median miss under off-nominal aerodynamics; "
-                    "measured 0.21")),
+                    "measured 0.17, 0.21 quick")),
                 Check("miss_p95_rcac_over_autopilot", "<=", 0.8, source=library(
-                    "and its 95th percentile; measured 0.45"))])
+                    "and its 95th percentile; measured 0.64, 0.45 quick"))])
 def missile_perturbed(ctx: Context) -> Outcome:
     setup = MissileSetup()
     case = _example_case()
