@@ -99,30 +99,12 @@ def _quick_argv(cmd: str) -> list:
 
 _COMMANDS = commands()
 
-# Pages another branch is rewriting: while a page is byte for byte the version below, its
-# failures are expected (strict xfail); any edit of the page makes its tests count again.
-_PENDING = {"docs/performance.md": (
-    "f3fe67844511204f572dd6ff7af6d443ea6c123b7fd327c6f54a535c2231090a",
-    "snippets without imports and a reference to ALGORITHMS.md: rewritten on branch bench")}
-
-
-def _pending(page: Path):
-    import hashlib
-    sha, reason = _PENDING.get(_rel(page), (None, None))
-    if sha and hashlib.sha256(page.read_bytes()).hexdigest() == sha:
-        pytest.xfail(reason)
-
-
 @pytest.mark.parametrize("page, code", python_blocks())
 def test_python_block_runs(page, code, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     namespace = {"__name__": "__docs__"}
-    try:
-        with contextlib.redirect_stdout(io.StringIO()):
-            exec(compile(code, f"{_rel(page)} (python block)", "exec"), namespace)
-    except Exception:
-        _pending(page)
-        raise
+    with contextlib.redirect_stdout(io.StringIO()):
+        exec(compile(code, f"{_rel(page)} (python block)", "exec"), namespace)
 
 
 def test_the_docs_have_commands_and_blocks():
@@ -198,8 +180,6 @@ def test_docs_stand_alone(page):
             m = rx.search(line)
             if m:
                 bad.append(f"{_rel(page)}:{i}: {m.group(0)!r} in {line.strip()[:80]!r}")
-    if bad:
-        _pending(page)
     assert not bad, "\n".join(bad)
 
 

@@ -97,34 +97,52 @@ class ProgressBar:
         self._lock = threading.RLock()
         self._drawn = False
         self._closed = False
+        self._finished = False
         self._stop = threading.Event()
         self._ticker = None
-        if self.enabled and self._tty:
-            self._ticker = threading.Thread(target=self._tick, name="retrocost-progress",
-                                            daemon=True)
+        self._start_ticker()
+
+    def _start_ticker(self) -> None:
+        """Tick the elapsed time on a terminal until the bar finishes (or closes)."""
+        if self.enabled and self._tty and (self._ticker is None or not self._ticker.is_alive()):
+            self._stop = threading.Event()
+            self._ticker = threading.Thread(target=self._tick, args=(self._stop,),
+                                            name="retrocost-progress", daemon=True)
             self._ticker.start()
+
+    def _resume(self) -> None:
+        """A report after the bar finished (its total grew): draw and tick again."""
+        if self._finished:
+            self._finished = False
+            self._start_ticker()
 
     # -- reporting ------------------------------------------------------------------
     def show(self, text: str) -> None:
         """Name what is running now (before it finishes); resets the inner count."""
         with self._lock:
+            self._resume()
             self.text, self.inner = text, None
             self._draw()
 
     def advance(self, text: str = "") -> None:
         """Mark one item finished."""
         with self._lock:
+            self._resume()
             self.done += 1
             if self.total is not None:
                 self.done = min(self.done, self.total)
             if text:
                 self.text = text
             self.inner = None
-            self._draw(force_log=self.total is not None and self.done == self.total)
+            last = self.total is not None and self.done == self.total
+            self._draw(force_log=last)
+            if last:                       # finished: end the line, stop ticking
+                self._finish()
 
     def sub(self, done: int, total: int) -> None:
         """Inner progress of the current item (``progress(done, total)`` callbacks)."""
         with self._lock:
+            self._resume()
             self.inner = (int(done), int(total))
             self._draw()
 
@@ -144,12 +162,18 @@ class ProgressBar:
             if self._closed:
                 return
             self._closed = True
-            self._stop.set()
-            if self.enabled and self._tty and self._drawn:
-                self.stream.write("\r\033[K" + self._line() + "\n")
-                self.stream.flush()
+            if not self._finished:
+                self._finish()
         if self._ticker is not None and self._ticker is not threading.current_thread():
             self._ticker.join(timeout=1.0)
+
+    def _finish(self) -> None:
+        self._finished = True
+        self._stop.set()
+        if self.enabled and self._tty and self._drawn:
+            self.stream.write("\r\033[K" + self._line() + "\n")
+            self.stream.flush()
+            self._drawn = False
 
     def __enter__(self):
         return self
@@ -202,12 +226,12 @@ class ProgressBar:
             self.stream.flush()
 
     def _clear(self) -> None:
-        if self.enabled and self._tty and self._drawn:
+        if self.enabled and self._tty and self._drawn and not self._finished:
             self.stream.write("\r\033[K")
             self.stream.flush()
 
-    def _tick(self) -> None:
-        while not self._stop.wait(_TICK):
+    def _tick(self, stop) -> None:
+        while not stop.wait(_TICK):
             with self._lock:
-                if not self._closed:
+                if not self._closed and not self._finished:
                     self._draw()
