@@ -276,7 +276,7 @@ def progress_bar(total: int, enabled: bool = True):
         from tqdm import tqdm
     except ImportError:
         from ..report.progress import ProgressBar
-        yield ProgressBar(total, label="bench ")
+        yield ProgressBar(total, label="bench ", enabled=True)   # asked for: draw on any stream
         return
     bar = tqdm(total=total, desc="bench", file=sys.stderr, leave=False)
     try:

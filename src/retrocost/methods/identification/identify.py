@@ -77,7 +77,7 @@ class _Progress:
         self.bar = None
         if enabled:
             from ...report.progress import ProgressBar
-            self.bar = ProgressBar(total, label="identify ")
+            self.bar = ProgressBar(total, label="identify ", enabled=True)
 
     def __call__(self, text):
         if self.bar is not None:
