@@ -46,7 +46,8 @@ def test_noise_case_reports_spread():
     below(m, "param_rel_error_max", 0.0267)
     below(m, "y_rms_error_refined_mean", 1.19e-3)
     below(m, "param_rel_error_oe_mean", 1.4e-3)
-    assert set(out.figures) == {"bode_runs", "snr_spread", "table"}
+    assert set(out.figures) == {"bode_runs", "snr_spread"}
+    assert set(out.tables) == {"table", "runs"}
 
 
 def test_noise_runs_do_not_depend_on_how_they_are_spread():

@@ -11,14 +11,15 @@ NAMES = ["real-silverbox-linear", "real-silverbox-feedback", "real-silverbox-wie
 
 @pytest.mark.parametrize("name", NAMES)
 def test_quick_form_meets_its_checks(name):
-    out = get(name)(Context(quick=True))
+    exp = get(name)
+    out = exp(Context(quick=True))
     m = check_metrics(name, out.metrics)
     for key in ("test_rms_mV_arrow_full", "test_rms_mV_no_extrapolation", "fit_seconds",
                 "stage_linear_mV"):
         assert key in m
-    results = evaluate_checks(name, out.checks, m)
-    assert out.checks and all(r["passed"] for r in results), results
-    assert {"test_error", "stages", "model"} <= set(out.figures)
+    results = evaluate_checks(name, list(exp.checks) + list(out.checks), m, quick=True)
+    assert results and all(r["passed"] for r in results), results
+    assert {"test_error", "model"} <= set(out.figures) and "stages" in out.tables
     # extrapolating over the end of the arrow is harder than staying inside the data
     assert m["test_rms_mV_arrow_full"] >= m["test_rms_mV_no_extrapolation"]
 

@@ -24,7 +24,7 @@ from ..core.adaptive_subsystem import AdaptiveSubsystem
 from ..core.base import StreamingBase
 from ..errors import DivergenceError
 from ..core.model_copy import LinearModelCopy, as_model_copy
-from ..plotting import new_figure, plot_signals
+from ..plotting import legend_outside, new_figure, plot_signals, plot_theta
 from ..simulate import as_signal, check_fast, check_limits
 
 __all__ = ["CorrectedModel", "CorrectedModelResult", "CorrectedModelView", "read_records"]
@@ -396,6 +396,23 @@ class CorrectedModelResult:
         became non-finite or exceeded the run's bound
         (`retrocost._divergence.run_bound`); None if the run did not diverge.
         Rows from that sample on are NaN.
+
+    Methods
+    -------
+    plot(title=None, v_true=None)
+        Figure of y and yhat, z, v (with its truth if given) and theta.
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct, retrocost as rc
+    >>> G = ct.ss([[0.5]], [[1.0]], [[1.0]], 0, dt=1)
+    >>> u = np.sin(0.3 * np.arange(400))
+    >>> y = ct.forced_response(G, T=np.arange(400), U=u).outputs.reshape(-1, 1)
+    >>> res = rc.InputReconstructor(G, 4, nf=2).corrected.run(y)   # the shared loop
+    >>> res.yhat.shape, res.v.shape
+    ((400, 1), (400, 1))
+    >>> bool(np.sqrt(np.mean(res.z[-80:] ** 2)) < 0.05)
+    True
     """
 
     time: np.ndarray
@@ -422,8 +439,9 @@ class CorrectedModelResult:
         if v_true is not None:
             plot_signals(axes[2], t, v_true, label="true", style="-", alpha=0.5)
         plot_signals(axes[2], t, self.v, label="v", ylabel="v", style="--")
-        plot_signals(axes[3], t, self.theta, label=r"$\theta$", ylabel=r"$\theta$",
-                     legend=False, lw=0.8)
+        plot_theta(axes[3], t, self.theta)
+        for ax in axes[:3]:                    # the same width as the theta panel
+            legend_outside(ax, fontsize="x-small")
         axes[-1].set_xlabel("k (samples)")
         if title:
             axes[0].set_title(title)

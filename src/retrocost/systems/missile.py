@@ -602,6 +602,21 @@ class EngagementResult:
         Time of closest approach, s.
     intercepted : bool
         False if the run hit `t_max` before the range started to grow.
+    label : str
+        Legend name of the run.
+
+    Methods
+    -------
+    plot(axes=None)
+        Trajectories, accelerations and fin commands (`plot_engagements`).
+
+    Examples
+    --------
+    >>> from retrocost.experiments.ch10_missile import (MissileSetup, _example_case,
+    ...                                                 engage)
+    >>> res = engage(MissileSetup(), _example_case(), "nominal", "autopilot", q_noise_deg=0)
+    >>> res.intercepted, bool(res.miss < 1.0)
+    (True, True)
     """
 
     time: np.ndarray
@@ -633,7 +648,7 @@ def plot_engagements(results, *, axes=None, title: str | None = None):
     for res in results:
         lab = res.label or "missile"
         line, = axes[0].plot(res.x[:, 5] / 1e3, res.x[:, 4] / 1e3,
-                             label=f"{lab} (miss {res.miss:.2f} m)")
+                             label=f"{lab} (miss {res.miss:.3g} m)")
         c = line.get_color()
         axes[1].plot(res.time, res.a_n / G0, color=c, label=f"a_n {lab}")
         axes[1].plot(res.time, res.a_c / G0, ":", color=c, lw=0.9, label=f"a_c {lab}")

@@ -229,6 +229,20 @@ class SEIRefinementResult:
     diverged_at : int or None
         First sample at which the model copy or the fit became non-finite or
         exceeded the run's bound (rows from there on NaN); None otherwise.
+
+    Methods
+    -------
+    plot(L_true=None, j0_true=None, title=None)
+        Thickness (with its truth), voltage residual and fitted j0 over time (h).
+
+    Examples
+    --------
+    The chapter VI experiment builds one from PyBaMM data (the ``battery`` extra):
+
+    >>> from retrocost.experiments import Context, get     # doctest: +SKIP
+    >>> out = get("battery-sei")(Context(quick=True))      # doctest: +SKIP
+    >>> sorted(out.figures)                                # doctest: +SKIP
+    ['sei_identification', 'validation']
     """
 
     t: np.ndarray
