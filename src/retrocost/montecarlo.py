@@ -195,7 +195,10 @@ def monte_carlo(func, runs: int, *, seed: int = 0, args=(), client=None,
         backend = "serial"
     else:
         from distributed import as_completed
-        [fut_args] = client.scatter([args], broadcast=True) if args else [()]
+        # hash=False: a fresh key per call. With content-hashed keys a second call with the
+        # same args re-scatters under the key the first call's future is releasing, and the
+        # scheduler can drop it ("lost dependencies").
+        [fut_args] = (client.scatter([args], broadcast=True, hash=False) if args else [()])
         futures = {client.submit(_run_chunk, func, seed, idx, fut_args, raise_on_error,
                                  pure=False): idx for idx in chunks}
         for fut in as_completed(list(futures)):

@@ -291,7 +291,6 @@ def _control_vector(u, m: int) -> np.ndarray:
 def _simulate_kernel(ss, controller, R, x, W, Bw, V, limits, bound) -> SimulationResult:
     """`simulate` through `closed_loop_run` (same arithmetic per step as the loop)."""
     n, m, p = ss.nstates, ss.ninputs, ss.noutputs
-    nsteps = R.shape[0]
     A, B, C = as_c(ss.A), as_c(ss.B), as_c(ss.C)
     Bw_k = np.zeros((n, 0)) if Bw is None else as_c(Bw)
     W_k = np.zeros((0, Bw_k.shape[1])) if W is None else as_c(W)

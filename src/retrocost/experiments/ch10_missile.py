@@ -310,7 +310,7 @@ def missile_nominal(ctx: Context) -> Outcome:
             title=f"Table 10.2: nominal aerodynamics, {runs} runs"),
         "runs": Table(["run", "autopilot (m)", "RCAC, penalty (m)", "RCAC, no penalty (m)"],
                       [[i, *row] for i, row in enumerate(miss.tolist())],
-                      title=f"miss distance of every run, nominal aerodynamics", per_run=True)}
+                      title="miss distance of every run, nominal aerodynamics", per_run=True)}
     figs = {
         "fig10_1_autopilot": plot_engagements([r_ap], title="Fig. 10.1: autopilot, nominal aero"),
         "fig10_2_rcac_nopenalty": plot_engagements(

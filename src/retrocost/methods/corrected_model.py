@@ -279,7 +279,6 @@ class CorrectedModel(StreamingBase):
         ua_prev = as_c(self.v).copy()
         done, rec = run_engine_loop(self.subsystem, A, Bv, C, Bw, W_k, V_k, R_k, x, as_c(lo),
                                     as_c(hi), self._limits is not None, ua_prev, self.k > 0)
-        n = Y.shape[0]
         self.k += done
         self.xhat = x
         if done:

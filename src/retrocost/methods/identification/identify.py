@@ -502,7 +502,7 @@ def _choose(rows, structure):
 
 
 def _identify_nonlinear(structure, u, y, dt, ctx):
-    N, n_fit, progress = ctx["N"], ctx["n_fit"], ctx["progress"]
+    n_fit, progress = ctx["n_fit"], ctx["progress"]
     U = u[:, None]
     skip = _skip(U, y, n_fit)
     scale = float(np.std(y)) or 1.0
