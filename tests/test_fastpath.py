@@ -9,6 +9,8 @@ practice (the runs here agree bit for bit on this machine).
 """
 
 
+import copy
+
 import control as ct
 import numpy as np
 import pytest
@@ -272,3 +274,37 @@ def test_corrected_model_with_a_regressor_signal_uses_the_loop(rng):
     a = est.run(y)
     b = rc.CorrectedModel(G, rc.RCAC(2, [1.0]), regressor_signal=sig).run(y, fast=False)
     np.testing.assert_array_equal(a.v, b.v)
+
+
+@pytest.mark.parametrize("structure, order, k0", [("iir", 2, 0), ("fir", 3, 1), ("gain", None, None)])
+def test_model_refinement_loop_in_the_kernel(rng, structure, order, k0):
+    """The subsystem regressor (taps) and the linear regressor signal y0 = C0 x + D0 w."""
+    case = systems.smd_chain_maxwell()
+    mr = rc.ModelRefinement(case.model, 3, structure=structure, order=order, k0=k0, Rtheta=0.1,
+                            lam=0.999, **case.indices)
+    loop = mr.loop
+    assert loop.subsystem._compiled and loop.kernel_ready()
+    n = 300
+    w = rng.standard_normal((n, 1))
+    y = 0.1 * rng.standard_normal((n, 3))
+    a, b = copy.deepcopy(loop), copy.deepcopy(loop)
+    ra, rb = a.run(y, w, fast=False), b.run(y, w, fast=True)
+    for f in ("yhat", "z", "v", "xhat", "theta"):
+        assert_same(getattr(rb, f), getattr(ra, f), f)
+    assert_same_state(b.get_state(), a.get_state())
+
+    # the compiled taps regressor is SubsystemRegressor.advance, bit for bit
+    class PythonTaps(type(loop.subsystem.regressor)):
+        def advance(self, u_prev, y, z):
+            return super().advance(u_prev, y, z)
+
+    reg = loop.subsystem.regressor
+    Nf = loop.subsystem.Nf_current.copy()
+    args = (reg.na, reg.nb, reg.lu, reg.ly, reg.lz, reg.k0)
+    fast = rc.AdaptiveSubsystem(type(reg)(*args), Nf, Rtheta=0.1, Ru=0.01)
+    slow = rc.AdaptiveSubsystem(PythonTaps(*args), Nf, Rtheta=0.1, Ru=0.01)
+    assert fast._compiled and not slow._compiled
+    for _ in range(50):
+        z, y0 = rng.standard_normal(reg.lz), rng.standard_normal(reg.ly)
+        np.testing.assert_array_equal(fast.step(z, y=y0), slow.step(z, y=y0))
+    np.testing.assert_array_equal(fast.state_vector(), slow.state_vector())

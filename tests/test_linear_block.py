@@ -81,7 +81,8 @@ def test_corrected_model_regressor_y_default_is_z(rng):
     out = [b.step(y[k], regressor_y=None) for k in range(40)]
     np.testing.assert_array_equal(np.array(out), a.v)
     c = rc.CorrectedModel(rc.systems.nmp_siso(), rc.RCAC(2, [1.0, -1.2]))
-    np.testing.assert_array_equal(c.run(y, regressor_y=a.z).v, a.v)   # z given explicitly
+    np.testing.assert_array_equal(c.run(y, regressor_y=a.z, fast=False).v, a.v)  # z given
+    np.testing.assert_allclose(c.run(y, regressor_y=a.z).v, a.v, rtol=1e-12, atol=1e-14)  # kernel
     with pytest.raises(ValueError, match="`regressor_y`"):
         c.run(y, regressor_y=a.z[:-1])
 

@@ -399,7 +399,7 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
         v["lam_k"][...] = 1.0
         self._views["windup"][...] = self._windup_limit
         self._diverged = None
-        self._fast = self._compiled
+        self._fast = self._compiled and self.ly == self.lz
 
     def get_state(self) -> dict:
         """A copy of the state: the packed slices by name, the children, extra attributes."""
@@ -458,7 +458,7 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
         if name == "__buffer__":
             self._buf[...] = value
             self._diverged = None
-            self._fast = self._compiled
+            self._fast = self._compiled and self.ly == self.lz
         else:
             setattr(self, name, value)
 
@@ -478,11 +478,15 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
         """Restore `state_vector` (validated: real, length `state_size`, finite, k a count)."""
         where = f"{self._owner}.set_state_vector"
         v = read_state_vector(where, v, self.state_size)
+        if not self._state_attrs:                   # the common case: one checked copy
+            self._check_counters(v, where)
+            self._assign_state("__buffer__", v)
+            return
         _commit(self._decode_vector(v, where))
 
-    def _decode_vector(self, v: np.ndarray, where: str) -> list:
-        n = self._nstate
-        if not K.all_finite(v[:n]):
+    def _check_counters(self, v: np.ndarray, where: str) -> None:
+        """The packed part of `v`: finite, k a nonnegative integer, lam_k in (0, 1]."""
+        if not K.all_finite(v[:self._nstate]):
             raise fail(where, "v", "finite (no NaN or inf)", v)
         k = v[self._layout.offset("k")]
         if not (k >= 0 and float(k).is_integer()):
@@ -490,6 +494,10 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
         lam_k = v[self._layout.offset("lam_k")]
         if not 0.0 < lam_k <= 1.0:
             raise fail(where, "v", "a state whose lam_k is in (0, 1]", lam_k)
+
+    def _decode_vector(self, v: np.ndarray, where: str) -> list:
+        n = self._nstate
+        self._check_counters(v, where)
         plan = [(self, "__buffer__", v[:n].copy())]
         pos = n
         for name in self._state_attrs:

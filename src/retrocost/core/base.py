@@ -111,6 +111,8 @@ class StateAttributes:
     """
 
     _state_children: tuple = ()
+    #: scalar state attributes that may hold NaN ("not available yet")
+    _state_nan_ok: tuple = ()
 
     def _state_attr_names(self) -> tuple:
         return ()
@@ -146,7 +148,8 @@ class StateAttributes:
         if missing:
             raise fail(where, "state", "a dict with the keys " + ", ".join(names),
                        f"missing {', '.join(missing)}")
-        plan = [(self, name, _decode_value(where, name, state[name], getattr(self, name)))
+        plan = [(self, name, _decode_value(where, name, state[name], getattr(self, name),
+                                           nan_ok=name in self._state_nan_ok))
                 for name in self._state_attr_names()]
         for name in self._state_children:
             plan += _decode_child_state(getattr(self, name), state[name], f"{where}: {name}")
@@ -234,6 +237,8 @@ class StateAttributes:
             if x < 0:
                 raise fail(where, name, "a nonnegative integer", x)
             return int(x)
+        if np.isnan(x) and name not in self._state_nan_ok:
+            raise fail(where, "v", f"finite in the part of `{name}`", x)
         return x
 
 
@@ -326,9 +331,9 @@ class StepSignals:
 def read_state_vector(where: str, v, n: int) -> np.ndarray:
     """`v` as a float64 vector of length n without inf (a TypeError for non-real input).
 
-    NaN is left to the decoders: state arrays must be finite, but a scalar
-    float state may hold NaN as "not available yet" (e.g. an index before its
-    first window is full).
+    NaN is left to the decoders: the state must be finite, except scalar
+    attributes a class lists in ``_state_nan_ok`` (NaN for "not available
+    yet", e.g. an index before its first window is full).
     """
     if type(v) is np.ndarray and v.dtype == np.float64 and v.shape == (n,):
         arr = v
@@ -355,7 +360,7 @@ def _check_integral(where, name, value, *, boolean=False):
         raise fail(where, name, "0 or 1" if boolean else "integers", value)
 
 
-def _decode_value(where, name, value, current):
+def _decode_value(where, name, value, current, *, nan_ok=False):
     """The validated copy of `value` that replaces `current` (no assignment here)."""
     if isinstance(current, np.ndarray):
         refuse_non_real(where, name, value)
@@ -379,8 +384,8 @@ def _decode_value(where, name, value, current):
         return int(value)
     if isinstance(current, numbers.Real):
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) \
-                or np.isinf(value):
-            raise fail(where, name, "a real number (NaN: not available)", value)
+                or np.isinf(value) or (np.isnan(value) and not nan_ok):
+            raise fail(where, name, "a finite real number", value)
         return float(value)
     if current is not None and value is not None and type(value) is not type(current):
         raise fail(where, name, f"a {type(current).__name__}", type(value).__name__)

@@ -53,6 +53,9 @@ class CorrectedModel(StreamingBase):
         (``subsystem.step(z, y=...)``), evaluated on the model state before its
         update. Model refinement uses it for the model's signal that drives the
         unknown subsystem. By default the regressor sees z (``y`` not passed).
+        A linear map given as an object with arrays ``C0`` (ly, nx) and ``D0``
+        (ly, nw), y0 = C0 xhat + D0 w (e.g. model refinement's
+        `LinearOutputMap`), runs in the whole-run kernel of `run` as well.
 
     Attributes
     ----------
@@ -204,11 +207,12 @@ class CorrectedModel(StreamingBase):
         """True if `run` can use the whole-run kernel (for records Y, W, regressor_y R if given)."""
         m = self._model
         sub = self.subsystem
+        rs = getattr(self, "regressor_signal", None)
         if (type(self).step is not CorrectedModel.step or not isinstance(m, LinearModelCopy)
-                or getattr(self, "regressor_signal", None) is not None
+                or (rs is not None and (R is not None or _linear_map(rs, sub.ly, m) is None))
                 or not engine_kernel_ready(sub)):
             return False
-        if R is None and sub.ly != m.ny:
+        if R is None and rs is None and sub.ly != m.ny:
             return False
         if R is not None and (Y is None or R.shape != (Y.shape[0], sub.ly)
                               or not np.all(np.isfinite(R))):
@@ -242,10 +246,14 @@ class CorrectedModel(StreamingBase):
         lo, hi = self._limits if self._limits is not None else (np.zeros(m.nv), np.zeros(m.nv))
         x = as_c(self.xhat).copy()
         ua_prev = as_c(self.v).copy()
+        rmap = (None if self.regressor_signal is None
+                else _linear_map(self.regressor_signal, self.subsystem.ly, m))
         done, status, rec = run_engine_loop(self.subsystem, A, Bv, C, Bw, W_k, V_k, R_k, x,
                                             as_c(lo), as_c(hi), self._limits is not None,
                                             ua_prev, self.k > 0,
-                                            Yr=None if R is None else as_c(R))
+                                            Yr=None if R is None else as_c(R),
+                                            Cr=None if rmap is None else rmap[0],
+                                            Dr=None if rmap is None else rmap[1])
         n = Y.shape[0]
         self.k += done
         self.xhat = x
@@ -261,6 +269,17 @@ class CorrectedModel(StreamingBase):
                        f"a non-finite signal at sample {done}")
         return CorrectedModelResult(np.arange(n, dtype=float), Y.copy(), rec["y"], rec["z"],
                                     rec["u_applied"], rec["x"], rec["theta"])
+
+
+def _linear_map(signal, ly, model):
+    """(C0, D0) of a regressor signal y0 = C0 x + D0 w given as arrays, else None."""
+    C0, D0 = getattr(signal, "C0", None), getattr(signal, "D0", None)
+    if not (isinstance(C0, np.ndarray) and isinstance(D0, np.ndarray)):
+        return None
+    if C0.shape != (ly, model.nx) or D0.shape not in ((ly, model.nw), (ly, 0)):
+        return None
+    D0 = D0 if model.nw else np.zeros((ly, 0))
+    return as_c(C0), as_c(D0)
 
 
 class CorrectedModelView:

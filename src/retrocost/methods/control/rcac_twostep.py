@@ -9,7 +9,7 @@ import scipy.linalg as sla
 
 from ..._validation import as_finite_vector, as_weight, check_int, check_lam, check_real, fail
 from ...core._kernels import all_finite, rls_rows_update
-from ...core.base import StepSignals, StreamingBase
+from ...core.base import StepSignals, StreamingBase, refuse_non_real
 from ...core.regressors import DenseRegressor
 
 __all__ = ["TwoStepRCAC"]
@@ -247,6 +247,7 @@ class TwoStepRCAC(StepSignals, StreamingBase):
 
 
 def _as_blocks(owner, Hbar, lu):
+    refuse_non_real(owner, "Hbar", Hbar)
     try:
         H = np.asarray(Hbar, dtype=float)
     except (TypeError, ValueError):

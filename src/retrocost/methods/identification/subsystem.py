@@ -28,7 +28,7 @@ import control as ct
 import numpy as np
 
 from ..._validation import check_int, fail
-from ...core._kernels import jit
+from ...core._kernels import REG_TAPS, jit
 from ...core.lti import as_discrete_ss
 from ...core.regressors import Regressor, kron_structure
 
@@ -90,6 +90,12 @@ class SubsystemRegressor(Regressor):
         self.phi[:n] = self.vh.reshape(-1)
         self.phi[n:] = self.yh[self.k0:].reshape(-1)
         return self.phi
+
+    def kernel_spec(self):
+        """The compiled kernels advance this regressor themselves (`core._kernels.taps_phi`)."""
+        if type(self).advance is not SubsystemRegressor.advance:
+            return None
+        return REG_TAPS, (self.na, self.nb, self.k0), ("vh", "yh", "phi")
 
 
 @dataclass(frozen=True)

@@ -213,6 +213,7 @@ class SymmetrySearch(StreamingBase):
     """
 
     _state_attrs = ("_buf", "k", "beta")
+    _state_nan_ok = ("beta",)            # NaN until the first window is full
 
     def __init__(self, period):
         self.period = period
