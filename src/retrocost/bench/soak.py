@@ -16,6 +16,7 @@ import numpy as np
 
 from .. import systems
 from ..core.lti import markov_parameters
+from ..errors import DivergenceError
 from ..methods.control import RCAC
 from ..simulate import simulate
 
@@ -94,7 +95,7 @@ def _constant_run(case, limit):
     try:
         simulate(case["plant"], ctl, r)
         stopped = None
-    except ValueError:
+    except (ValueError, DivergenceError):    # the engine stops at P > DIVERGENCE_BOUND
         stopped = ctl.k
     return stopped, predicted_overflow_step(float(np.max(np.diag(ctl._P0))), LAM)
 

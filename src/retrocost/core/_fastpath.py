@@ -57,8 +57,9 @@ def warn_windup_batch(sub, mem) -> None:
     if crossed.size:
         b = int(crossed[0])
         more = f" (and {crossed.size - 1} other runs)" if crossed.size > 1 else ""
+        from .adaptive_subsystem import user_stacklevel
         warnings.warn(f"run {b}{more}: " + sub._windup_message(int(-mem[b, w]) - 1),
-                      RuntimeWarning, stacklevel=3)
+                      RuntimeWarning, stacklevel=user_stacklevel())
 
 
 def engine_stop(sub, status) -> None:

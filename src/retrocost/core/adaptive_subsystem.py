@@ -13,6 +13,8 @@ copy.
 from __future__ import annotations
 
 import copy
+import os
+import sys
 import warnings
 
 import numpy as np
@@ -52,6 +54,18 @@ _DIVERGED_WHAT = {K.ST_U: ("output u", "u"), K.ST_THETA: ("theta", "theta"), K.S
 _F8 = np.dtype(np.float64)
 _ndarray = np.ndarray
 _engine_step_z = K.engine_step_z
+
+
+_PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def user_stacklevel() -> int:
+    """The `warnings.warn` stacklevel of the first caller outside the retrocost package."""
+    level, frame = 1, sys._getframe(1)
+    while frame is not None and frame.f_code.co_filename.startswith(_PACKAGE_DIR):
+        frame = frame.f_back
+        level += 1
+    return level
 
 
 def weight_factor(W: np.ndarray, *, tol: float = 1e-14) -> np.ndarray:
@@ -650,7 +664,7 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
             return
         k = int(-float(w)) - 1
         w[...] = 0.0
-        warnings.warn(self._windup_message(k), RuntimeWarning, stacklevel=4)
+        warnings.warn(self._windup_message(k), RuntimeWarning, stacklevel=user_stacklevel())
 
     def _windup_message(self, k: int) -> str:
         return (f"{self._owner}: covariance windup: trace(P) passed {self._windup_limit:.3g} "
