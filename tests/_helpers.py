@@ -31,16 +31,26 @@ def batch_theta(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lam, k, hold=0):
     """Minimizer of J_k over steps hold+1..k (1-based), by a dense solve.
 
     Phis[i] is Phi(i) (0-based sample i), z[i] and ua[i] the performance and the
-    applied control; Phi(-1) = 0 and signals before 0 are zero. `Nf` is
+    applied control; Phi(-1) = 0 and signals before 0 are zero. Constant
+    forgetting: `batch_theta_weighted` with lam on every updating step. `Nf` is
     (nf, lz, lu), or (nsteps, nf, lz, lu) for numerators that change: Nf[i]
     builds the term of sample i (a target filter that adapts).
     """
-    per_step = Nf.ndim == 4
+    lams = np.concatenate([np.ones(hold), np.full(max(k - hold, 0), lam)])
+    return batch_theta_weighted(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lams, k, hold)
+
+
+def batch_theta_weighted(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lams, k, hold=0):
+    """argmin J_k over the steps hold+1..k with per-step forgetting factors lams (dense solve).
+
+    Sample i (0-based, step i+1) enters with weight prod(lams[i+1:k]); the prior
+    with prod(lams[:k]) (lams[i] = 1 for the steps without an update).
+    """
+    per_step = Nf.ndim == 4             # numerators of each sample (an adaptive filter)
     nf, lz, lu = Nf.shape[-3:]
     lt = Phis.shape[2]
     H = np.zeros((lt, lt))
     g = np.zeros(lt)
-    n_upd = k - hold
     for i in range(hold, k):            # 0-based sample i is step i+1
         Phi_f = np.zeros((lz, lt))
         u_f = np.zeros(lz)
@@ -50,12 +60,12 @@ def batch_theta(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lam, k, hold=0):
                 Phi_f += N[j - 1] @ Phis[i - j]
                 u_f += N[j - 1] @ ua[i - j]
         Phi_prev = Phis[i - 1] if i >= 1 else np.zeros((lu, lt))
-        wgt = lam ** (k - 1 - i)
-        e = z[i] - u_f
+        wgt = np.prod(lams[i + 1:k])
         H += wgt * (Phi_f.T @ Rz @ Phi_f + Phi_prev.T @ Ru @ Phi_prev)
-        g += wgt * (Phi_f.T @ Rz @ e)
-    H += lam ** n_upd * Rtheta
-    g -= lam ** n_upd * Rtheta @ theta0
+        g += wgt * (Phi_f.T @ Rz @ (z[i] - u_f))
+    w0 = np.prod(lams[:k])
+    H += w0 * Rtheta
+    g -= w0 * Rtheta @ theta0
     return np.linalg.solve(H, -g), np.linalg.cond(H)
 
 

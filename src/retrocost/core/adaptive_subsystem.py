@@ -20,11 +20,12 @@ import warnings
 import numpy as np
 import scipy.linalg as sla
 
-from .._validation import as_finite_vector, as_weight, check_int, check_lam, check_real, fail
+from .._validation import (as_finite_vector, as_weight, check_int, check_lam, check_real,
+                           check_real_kind, fail, fail_type)
 from ..errors import DIVERGENCE_BOUND, DivergenceError
 from . import _kernels as K
-from .base import (StateAttributes, StepSignals, StreamingBase, _commit, _decode_child_state,
-                   _decode_value, read_state_vector, refuse_non_real, type_error)
+from .base import (StateAttributes, StepSignals, StreamingBase, _commit, _restored,
+                   read_state_vector)
 from .packed_state import PackedLayout
 from .regressors import Regressor
 from .target_filter import TargetFilter, as_target_filter
@@ -199,7 +200,8 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
     """
 
     _state_attrs = ()          # subclasses: extra state kept outside the packed buffer
-    _state_children = ()
+    _state_children = ("regressor",)       # (and "target_filter" when it adapts)
+    _psd_state = ("P",)
 
     theta = _Slot("theta")
     P = _Slot("P")
@@ -254,7 +256,8 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
         self._lam = check_lam(owner, self.lam)
         check_int(owner, "hold", self.hold, minimum=0)
         for name in ("Rtheta", "Rz", "Ru", "theta0"):
-            refuse_non_real(owner, name, getattr(self, name))
+            if getattr(self, name) is not None:
+                check_real_kind(owner, name, getattr(self, name), "real numbers")
         Rtheta = as_weight(owner, "Rtheta", self.Rtheta, self.ltheta, definite=True)
         eig = np.linalg.eigvalsh(Rtheta)
         if eig.min() < 1.0 / DIVERGENCE_BOUND or eig.max() > DIVERGENCE_BOUND:
@@ -299,6 +302,8 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
         self._S = np.ascontiguousarray(reg.S)
         self._spec = reg.kernel_spec()
         self._adaptive = bool(tf.adaptive)
+        if self._adaptive:
+            self._state_children = ("regressor", "target_filter")
         # the compiled kernels advance the regressor themselves (whole runs too)
         self._compiled = self._spec is not None and not self._adaptive
         self._zbuf = np.zeros(self.lz)
@@ -421,50 +426,45 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
         state = {n: self._layout.view(buf, n) for n in _ARRAY_SLOTS}
         state["k"] = self.k
         state["lam_k"] = self.lam_k
-        state["regressor"] = self.regressor.get_state()
-        if self._adaptive:
-            state["target_filter"] = self.target_filter.get_state()
-        state.update(StateAttributes.get_state(self))
+        for name in self._state_children:
+            state[name] = getattr(self, name).get_state()
+        for name in self._state_attrs:
+            value = getattr(self, name)
+            state[name] = value.copy() if isinstance(value, np.ndarray) else copy.deepcopy(value)
         return state
 
-    def _decode_state(self, state, where: str) -> list:
-        if not isinstance(state, dict):
-            raise fail(where, "state", "a dict from get_state()", type(state).__name__)
-        names = _ENGINE_SLOTS + ("regressor",) + (("target_filter",) if self._adaptive else ())
-        names += tuple(self._state_attrs)
-        missing = [n for n in names if n not in state]
-        if missing:
-            raise fail(where, "state", "a dict with the keys " + ", ".join(names),
-                       f"missing {', '.join(missing)}")
+    def _state_plan(self, state, where: str) -> list:
+        """Write a validated `state` into a copy of the buffer (more checks: P definite,
+        lam_k in (0, 1]); the plan swaps the copy in."""
         new = self._buf.copy()
         nv = {n: self._layout.view(new, n) for n in self.state_layout}
         for name in _ARRAY_SLOTS:
-            nv[name][...] = _decode_value(where, name, state[name], nv[name])
+            nv[name][...] = state[name]
         P = nv["P"]
-        if not np.allclose(P, P.T, rtol=1e-10, atol=1e-14 * max(1.0, np.abs(P).max())):
-            raise fail(where, "P", "symmetric", P)
-        P[...] = 0.5 * (P + P.T)
+        P[...] = 0.5 * (P + P.T)           # exact for an exactly symmetric P
         try:
             np.linalg.cholesky(P)
         except np.linalg.LinAlgError:
-            raise fail(where, "P", "symmetric positive definite", P) from None
-        nv["k"][...] = _decode_value(where, "k", state["k"], 0)
-        lam_k = _decode_value(where, "lam_k", state["lam_k"], 1.0)
+            raise fail(where, "state['P']", "symmetric positive definite", P) from None
+        nv["k"][...] = state["k"]
+        lam_k = float(state["lam_k"])
         if not 0.0 < lam_k <= 1.0:
-            raise fail(where, "lam_k", "in (0, 1]", lam_k)
+            raise fail(where, "state['lam_k']", "in (0, 1]", lam_k)
         nv["lam_k"][...] = lam_k
         plan = []
-        for prefix in ("regressor", "target_filter"):
-            if prefix not in names:
-                continue
+        for prefix in self._state_children:
             packed = self._children_packed.get(prefix, ())
-            for obj, name, value in _decode_child_state(getattr(self, prefix), state[prefix],
-                                                         f"{where}: {prefix}"):
-                if name in packed:
-                    nv[f"{prefix}.{name}"][...] = value
-                else:
-                    plan.append((obj, name, value))
-        plan += [(self, name, _decode_value(where, name, state[name], getattr(self, name)))
+            child = getattr(self, prefix)
+            if isinstance(child, StateAttributes) and \
+                    type(child).set_state is StateAttributes.set_state:
+                for obj, name, value in child._state_plan(state[prefix], f"{where}: {prefix}"):
+                    if name in packed:
+                        nv[f"{prefix}.{name}"][...] = value
+                    else:
+                        plan.append((obj, name, value))
+            else:
+                plan.append((child, None, state[prefix]))
+        plan += [(self, name, _restored(state[name], getattr(self, name)))
                  for name in self._state_attrs]
         return [(self, "__buffer__", new)] + plan
 
@@ -528,7 +528,7 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
         return state
 
     def __setstate__(self, state):
-        self.__dict__.update(state)
+        super().__setstate__(state)
         self._bind()
 
     # -- the target filter ------------------------------------------------
@@ -546,11 +546,11 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
         if type(N) is _ndarray and N.dtype is _F8 and N.shape == shape:
             arr = N
         else:
-            refuse_non_real(self._owner, "N", N)
+            check_real_kind(self._owner, "N", N, f"a real array of shape {shape}")
             try:
                 arr = np.asarray(N, dtype=float)
             except (TypeError, ValueError):
-                raise type_error(self._owner, "N", f"a real array of shape {shape}", N) from None
+                raise fail_type(self._owner, "N", f"a real array of shape {shape}", N) from None
             if arr.shape == (self.nf,) and self.lz == self.lu == 1:
                 arr = arr.reshape(shape)
             if arr.shape != shape:

@@ -22,41 +22,13 @@ import numbers
 import control as ct
 import numpy as np
 
-from .._validation import fail
+from .._validation import check_real_kind, fail, fail_type, validate_state
 from ..errors import DIVERGENCE_BOUND
 from ._kernels import all_bounded
 
-__all__ = ["StreamingBase", "StepSignals", "StateAttributes", "read_signal", "type_error",
-           "refuse_non_real"]
+__all__ = ["StreamingBase", "StepSignals", "StateAttributes", "read_signal"]
 
 _REAL_KINDS = "fiu"       # numpy dtype kinds accepted as real numbers
-
-
-def type_error(owner: str, name: str, rule: str, got) -> TypeError:
-    """The TypeError of the library's one message form (see `_validation.fail`)."""
-    return TypeError(*fail(owner, name, rule, got).args)
-
-
-def refuse_non_real(owner: str, name: str, value) -> None:
-    """Raise TypeError if `value` is a str, bytes, bool or complex (or an array of them).
-
-    NumPy converts ``"1.5"`` and ``True`` to floats and drops imaginary parts
-    with a warning; settings and signals of the library must be real numbers.
-    """
-    if isinstance(value, (str, bytes, bool, np.bool_, complex, np.complexfloating)):
-        raise type_error(owner, name, "a real number or array (not str, bool or complex)", value)
-    if isinstance(value, np.ndarray):
-        kind = value.dtype.kind
-    elif isinstance(value, (list, tuple)):
-        try:
-            kind = np.asarray(value).dtype.kind
-        except (TypeError, ValueError):     # ragged: left to the caller's shape check
-            return
-    else:
-        return
-    if kind not in _REAL_KINDS:
-        raise type_error(owner, name, "a real number or array (not str, bool or complex)",
-                         value)
 
 
 def read_signal(owner: str, name: str, value, out: np.ndarray) -> np.ndarray:
@@ -69,16 +41,13 @@ def read_signal(owner: str, name: str, value, out: np.ndarray) -> np.ndarray:
     wrong size raises ValueError. Finiteness is not checked here.
     """
     n = out.shape[0]
-    if type(value) is np.ndarray:
-        if value.dtype.kind not in _REAL_KINDS:
-            raise type_error(owner, name, f"a real array of shape ({n},)", value)
+    if type(value) is np.ndarray and value.dtype.kind in _REAL_KINDS:
         if value.shape == out.shape:
             out[:] = value
             return out
         arr = value
-    elif isinstance(value, (bool, np.bool_)):
-        raise type_error(owner, name, f"a real array of shape ({n},) (not a bool)", value)
-    elif isinstance(value, (int, float, np.integer, np.floating)):
+    elif isinstance(value, (int, float, np.integer, np.floating)) \
+            and not isinstance(value, (bool, np.bool_)):
         if n != 1:
             raise fail(owner, name, f"a real array of shape ({n},)", "a scalar")
         try:
@@ -88,11 +57,11 @@ def read_signal(owner: str, name: str, value, out: np.ndarray) -> np.ndarray:
                        value) from None
         return out
     else:
-        refuse_non_real(owner, name, value)
+        check_real_kind(owner, name, value, f"a real array of shape ({n},)")
         try:
             arr = np.asarray(value, dtype=float)
         except (TypeError, ValueError, OverflowError):
-            raise type_error(owner, name, f"a real array of shape ({n},)", value) from None
+            raise fail_type(owner, name, f"a real array of shape ({n},)", value) from None
     if arr.size != n or (arr.ndim > 1 and max(arr.shape) != n):
         raise fail(owner, name, f"a real array of shape ({n},)", f"shape {arr.shape}")
     out[:] = arr.reshape(n)
@@ -105,14 +74,13 @@ class StateAttributes:
 
     Used by `StreamingBase` (attributes ``_state_attrs``, children
     ``_state_children``) and by the regressors (``_state_names``). Restoring
-    works in two passes: `_decode_state` / `_decode_vector` validate the whole
-    given state, recursively, and return a plan of assignments; nothing is
-    changed until every part passed, then `_commit` applies the plan.
+    works in two passes: `validate_state` and `_state_plan` (or
+    `_decode_vector`) check the whole given state, recursively, and return a
+    plan of assignments; nothing is changed until every part passed, then
+    `_commit` applies the plan.
     """
 
     _state_children: tuple = ()
-    #: scalar state attributes that may hold NaN ("not available yet")
-    _state_nan_ok: tuple = ()
 
     def _state_attr_names(self) -> tuple:
         return ()
@@ -135,28 +103,34 @@ class StateAttributes:
     def set_state(self, state: dict) -> None:
         """Restore a state produced by `get_state` of an object with equal settings.
 
-        Every entry is checked first (keys complete, shapes, real and finite
-        values, counters nonnegative integers); on a ValueError nothing changes.
+        The whole state (children included) is validated first
+        (`retrocost._validation.validate_state`: keys, shapes, finiteness,
+        counters, covariances; then each object's own checks); a rejected
+        state leaves the object unchanged.
         """
-        _commit(self._decode_state(state, f"{self._state_owner}.set_state"))
+        validate_state(self, state)
+        _commit(self._state_plan(state, f"{self._state_owner}.set_state"))
 
-    def _decode_state(self, state, where: str) -> list:
-        if not isinstance(state, dict):
-            raise fail(where, "state", "a dict from get_state()", type(state).__name__)
-        names = self._state_attr_names() + tuple(self._state_children)
-        missing = [n for n in names if n not in state]
-        if missing:
-            raise fail(where, "state", "a dict with the keys " + ", ".join(names),
-                       f"missing {', '.join(missing)}")
-        plan = [(self, name, _decode_value(where, name, state[name], getattr(self, name),
-                                           nan_ok=name in self._state_nan_ok))
+    def _state_plan(self, state: dict, where: str) -> list:
+        """The assignments restoring a validated `state` (may still refuse it: no writes)."""
+        plan = [(self, name, _restored(state[name], getattr(self, name)))
                 for name in self._state_attr_names()]
         for name in self._state_children:
-            plan += _decode_child_state(getattr(self, name), state[name], f"{where}: {name}")
+            child = getattr(self, name)
+            if isinstance(child, StateAttributes) and \
+                    type(child).set_state is StateAttributes.set_state:
+                plan += child._state_plan(state[name], f"{where}: {name}")
+            else:
+                plan.append((child, None, state[name]))      # its own set_state, at commit
         return plan
 
     def _assign_state(self, name: str, value) -> None:
-        setattr(self, name, value)
+        current = getattr(self, name)
+        if isinstance(current, np.ndarray) and isinstance(value, np.ndarray) \
+                and current.shape == value.shape:
+            current[...] = value
+        else:
+            setattr(self, name, value)
 
     # -- vector form ----------------------------------------------------------------
     def state_vector(self) -> np.ndarray:
@@ -201,7 +175,8 @@ class StateAttributes:
                 plan.append((self, names[i], self._unpack_attr(names[i], seg, where)))
             else:
                 child = getattr(self, self._state_children[i - len(names)])
-                plan += child._decode_vector(seg, f"{where}: {self._state_children[i - len(names)]}")
+                name = self._state_children[i - len(names)]
+                plan += child._decode_vector(seg, f"{where}: {name}")
         return plan
 
     def _pack_attr(self, name: str) -> np.ndarray:
@@ -221,7 +196,7 @@ class StateAttributes:
         current = getattr(self, name)
         if isinstance(current, np.ndarray):
             value = seg.reshape(current.shape)
-            if not np.all(np.isfinite(value)):
+            if name not in getattr(self, "_nan_state", ()) and not np.all(np.isfinite(value)):
                 raise fail(where, "v", f"finite in the part of `{name}`", value)
             if current.dtype.kind in "iub":
                 _check_integral(where, name, value, boolean=current.dtype.kind == "b")
@@ -237,7 +212,7 @@ class StateAttributes:
             if x < 0:
                 raise fail(where, name, "a nonnegative integer", x)
             return int(x)
-        if np.isnan(x) and name not in self._state_nan_ok:
+        if np.isnan(x) and name not in getattr(self, "_nan_state", ()):
             raise fail(where, "v", f"finite in the part of `{name}`", x)
         return x
 
@@ -270,14 +245,21 @@ class StreamingBase(StateAttributes):
         return type(self)(**copy.deepcopy(self.get_params()))
 
     def __getstate__(self):
-        # python-control systems do not pickle (they hold local lambdas); keep
-        # their arrays instead, which every retrocost constructor accepts.
+        # python-control state-space systems do not pickle (they hold two local
+        # lambdas): keep them without those functions and rebuild them on loading,
+        # so a setting keeps its type and content (get_params() is unchanged by
+        # pickle or deepcopy)
         state = self.__dict__.copy()
         for key, value in state.items():
-            if isinstance(value, ct.LTI) and not ct.isctime(value, strict=True):
-                from .lti import as_discrete_ss
-                state[key] = as_discrete_ss(value)
+            if isinstance(value, ct.StateSpace):
+                state[key] = _freeze(value)
         return state
+
+    def __setstate__(self, state):
+        for key, value in state.items():
+            if isinstance(value, _FrozenStateSpace):
+                state[key] = value.thaw()
+        self.__dict__.update(state)
 
     def __repr__(self) -> str:
         """One line: the class and the settings that differ from their defaults."""
@@ -332,17 +314,17 @@ def read_state_vector(where: str, v, n: int) -> np.ndarray:
     """`v` as a float64 vector of length n without inf (a TypeError for non-real input).
 
     NaN is left to the decoders: the state must be finite, except scalar
-    attributes a class lists in ``_state_nan_ok`` (NaN for "not available
+    attributes a class lists in ``_nan_state`` (NaN for "not available
     yet", e.g. an index before its first window is full).
     """
     if type(v) is np.ndarray and v.dtype == np.float64 and v.shape == (n,):
         arr = v
     else:
-        refuse_non_real(where, "v", v)
+        check_real_kind(where, "v", v, f"a real array of shape ({n},)")
         try:
             arr = np.asarray(v, dtype=float)
         except (TypeError, ValueError):
-            raise type_error(where, "v", f"a real array of shape ({n},)", v) from None
+            raise fail_type(where, "v", f"a real array of shape ({n},)", v) from None
         if arr.shape != (n,):
             raise fail(where, "v", f"a 1-D array of length state_size = {n}", f"shape {arr.shape}")
     if np.any(np.isinf(arr)):
@@ -360,43 +342,17 @@ def _check_integral(where, name, value, *, boolean=False):
         raise fail(where, name, "0 or 1" if boolean else "integers", value)
 
 
-def _decode_value(where, name, value, current, *, nan_ok=False):
-    """The validated copy of `value` that replaces `current` (no assignment here)."""
+def _restored(value, current):
+    """A validated saved `value`, as the type of the `current` one (a copy)."""
     if isinstance(current, np.ndarray):
-        refuse_non_real(where, name, value)
-        try:
-            arr = np.array(value, dtype=current.dtype if current.dtype.kind in "iub" else float)
-        except (TypeError, ValueError):
-            raise fail(where, name, f"an array of shape {current.shape}", value) from None
-        if arr.shape != current.shape:
-            raise fail(where, name, f"an array of shape {current.shape}", f"shape {arr.shape}")
-        if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
-            raise fail(where, name, "finite (no NaN or inf)", arr)
-        return arr.astype(current.dtype, copy=False)
+        return np.array(value, dtype=current.dtype)
     if isinstance(current, (bool, np.bool_)):
-        if not isinstance(value, (bool, np.bool_)):
-            raise fail(where, name, "True or False", value)
         return bool(value)
     if isinstance(current, numbers.Integral):
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) \
-                or not float(value).is_integer() or value < 0:
-            raise fail(where, name, "a nonnegative integer", value)
         return int(value)
     if isinstance(current, numbers.Real):
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) \
-                or np.isinf(value) or (np.isnan(value) and not nan_ok):
-            raise fail(where, name, "a finite real number", value)
         return float(value)
-    if current is not None and value is not None and type(value) is not type(current):
-        raise fail(where, name, f"a {type(current).__name__}", type(value).__name__)
     return copy.deepcopy(value)
-
-
-def _decode_child_state(child, state, where) -> list:
-    """Plan for a child: validated by its own decoder, or its custom set_state at commit."""
-    if isinstance(child, StateAttributes) and type(child).set_state is StateAttributes.set_state:
-        return child._decode_state(state, where)
-    return [(child, None, state)]
 
 
 def _commit(plan) -> None:
@@ -406,6 +362,44 @@ def _commit(plan) -> None:
             obj.set_state(value)            # a child with its own set_state
         else:
             obj._assign_state(name, value)
+
+
+class _FrozenStateSpace:
+    """A picklable stand-in for a `control.StateSpace` (or subclass): its attributes
+    without the two functions StateSpace.__init__ builds, which `thaw` rebuilds."""
+
+    def __init__(self, cls, attrs: dict):
+        self.cls, self.attrs = cls, attrs
+
+    def thaw(self):
+        sys = self.cls.__new__(self.cls)
+        sys.__dict__.update({k: _thaw(v) for k, v in self.attrs.items()})
+        # the same functions StateSpace.__init__ defines: x' = A x + B u, y = C x + D u
+        sys.updfcn = lambda t, x, u, params: sys.A @ np.atleast_1d(x) + sys.B @ np.atleast_1d(u)
+        sys.outfcn = lambda t, x, u, params: sys.C @ np.atleast_1d(x) + sys.D @ np.atleast_1d(u)
+        return sys
+
+
+def _freeze(value):
+    """`value` with every StateSpace inside (lists, tuples, dicts, attributes) frozen."""
+    if isinstance(value, ct.StateSpace):
+        attrs = {k: _freeze(v) for k, v in vars(value).items() if k not in ("updfcn", "outfcn")}
+        return _FrozenStateSpace(type(value), attrs)
+    if isinstance(value, (list, tuple)):
+        return type(value)(_freeze(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _freeze(v) for k, v in value.items()}
+    return value
+
+
+def _thaw(value):
+    if isinstance(value, _FrozenStateSpace):
+        return value.thaw()
+    if isinstance(value, (list, tuple)):
+        return type(value)(_thaw(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _thaw(v) for k, v in value.items()}
+    return value
 
 
 def _same(a, b) -> bool:
