@@ -276,7 +276,8 @@ def test_corrected_model_with_a_regressor_signal_uses_the_loop(rng):
     np.testing.assert_array_equal(a.v, b.v)
 
 
-@pytest.mark.parametrize("structure, order, k0", [("iir", 2, 0), ("fir", 3, 1), ("gain", None, None)])
+@pytest.mark.parametrize("structure, order, k0",
+                         [("iir", 2, 0), ("fir", 3, 1), ("gain", None, None)])
 def test_model_refinement_loop_in_the_kernel(rng, structure, order, k0):
     """The subsystem regressor (taps) and the linear regressor signal y0 = C0 x + D0 w."""
     case = systems.smd_chain_maxwell()

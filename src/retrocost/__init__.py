@@ -23,6 +23,7 @@ __version__ = "0.1.0"
 _LAZY = {
     # engine and helpers
     "AdaptiveSubsystem": ".core", "TargetFilter": ".core", "markov_parameters": ".core",
+    "AdaptiveTargetFilter": ".core",
     "SimulationResult": ".results", "simulate": ".simulate",
     "CorrectedModel": ".methods.corrected_model",
     "CorrectedModelResult": ".methods.corrected_model",
@@ -68,8 +69,9 @@ _LAZY = {
 
 __all__ = [
     # engine and helpers
-    "core", "systems", "AdaptiveSubsystem", "TargetFilter", "markov_parameters",
-    "SimulationResult", "simulate", "CorrectedModel", "CorrectedModelResult",
+    "core", "systems", "AdaptiveSubsystem", "TargetFilter", "AdaptiveTargetFilter",
+    "markov_parameters", "SimulationResult", "simulate", "CorrectedModel",
+    "CorrectedModelResult",
     # ch. IX control
     "RCAC", "TwoStepRCAC",
     # ch. II input reconstruction

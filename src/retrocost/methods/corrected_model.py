@@ -246,7 +246,7 @@ class CorrectedModel(StreamingBase):
         return out
 
     def kernel_ready(self, Y=None, W=None, R=None) -> bool:
-        """True if `run` can use the whole-run kernel (for records Y, W, regressor_y R if given)."""
+        """True if `run` can use the whole-run kernel (for records Y, W, regressor_y R)."""
         m = self._model
         sub = self.subsystem
         rs = getattr(self, "regressor_signal", None)
