@@ -32,7 +32,9 @@ def batch_theta(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lam, k, hold=0):
 
     Phis[i] is Phi(i) (0-based sample i), z[i] and ua[i] the performance and the
     applied control; Phi(-1) = 0 and signals before 0 are zero. Constant
-    forgetting: `batch_theta_weighted` with lam on every updating step.
+    forgetting: `batch_theta_weighted` with lam on every updating step. `Nf` is
+    (nf, lz, lu), or (nsteps, nf, lz, lu) for numerators that change: Nf[i]
+    builds the term of sample i (a target filter that adapts).
     """
     lams = np.concatenate([np.ones(hold), np.full(max(k - hold, 0), lam)])
     return batch_theta_weighted(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lams, k, hold)
@@ -44,17 +46,19 @@ def batch_theta_weighted(Nf, Phis, z, ua, Rz, Ru, Rtheta, theta0, lams, k, hold=
     Sample i (0-based, step i+1) enters with weight prod(lams[i+1:k]); the prior
     with prod(lams[:k]) (lams[i] = 1 for the steps without an update).
     """
-    nf, lz, lu = Nf.shape
+    per_step = Nf.ndim == 4             # numerators of each sample (an adaptive filter)
+    nf, lz, lu = Nf.shape[-3:]
     lt = Phis.shape[2]
     H = np.zeros((lt, lt))
     g = np.zeros(lt)
     for i in range(hold, k):            # 0-based sample i is step i+1
         Phi_f = np.zeros((lz, lt))
         u_f = np.zeros(lz)
+        N = Nf[i] if per_step else Nf
         for j in range(1, nf + 1):
             if i - j >= 0:
-                Phi_f += Nf[j - 1] @ Phis[i - j]
-                u_f += Nf[j - 1] @ ua[i - j]
+                Phi_f += N[j - 1] @ Phis[i - j]
+                u_f += N[j - 1] @ ua[i - j]
         Phi_prev = Phis[i - 1] if i >= 1 else np.zeros((lu, lt))
         wgt = np.prod(lams[i + 1:k])
         H += wgt * (Phi_f.T @ Rz @ Phi_f + Phi_prev.T @ Ru @ Phi_prev)

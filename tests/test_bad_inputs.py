@@ -6,8 +6,9 @@ argument (in backticks, as `fail` writes it); for calls on an object, the
 object's ``get_state()`` must be exactly as before the call. Values of the
 wrong kind (strings, bools, complex, None) must raise a `TypeError`.
 
-Cases inside ``retrocost.core`` that the engine branch fixes are marked
-``xfail(strict=True, reason="engine branch")`` while main does not fix them.
+The cases inside ``retrocost.core`` (overflowing constructor settings, huge finite
+inputs to ``step``) are refused by the engine's packed-state checks: the object is
+unchanged and the message names the argument.
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ from retrocost.core import DenseRegressor
 from retrocost.montecarlo import monte_carlo, run_seed
 from retrocost.systems.battery import ReducedCell
 
-ENGINE = pytest.mark.xfail(strict=True, reason="engine branch")
 KIND = ("str", "bool", "complex", "None")      # ids of the wrong-kind values (TypeError)
 # arguments that are not numbers (choices, systems, objects, callables): a string or None
 # there is a wrong value, and a ValueError is as clear as a TypeError
@@ -188,11 +188,10 @@ add_ctor("RCAC", rc.RCAC, RCAC_BASE, {
     "theta0": vector(4),
     "forgetting": v(("str", "fast"), ("None", None), ("int", 1)),
     "trace_max": v(("str", "1"), ("constant", 1.0)),
-}, marks={("Rtheta", "tiny"): (ENGINE,)})
+})
 CASES.append(Case("RCAC(Rtheta=1e-320)", lambda _o: rc.RCAC(2, [1.0], Rtheta=1e-320),
-                  "Rtheta", marks=(ENGINE,)))
-CASES.append(Case("RCAC(lam=1e-300)", lambda _o: rc.RCAC(2, [1.0], lam=1e-300), "lam",
-                  marks=(ENGINE,)))
+                  "Rtheta"))
+CASES.append(Case("RCAC(lam=1e-300)", lambda _o: rc.RCAC(2, [1.0], lam=1e-300), "lam"))
 CASES.append(Case("RCAC(theta0=1e300)", lambda _o: rc.RCAC(2, [1.0], theta0=np.full(4, 1e300)),
                   "theta0"))
 CASES.append(Case("RCAC(trace_max=-1, bounded)",
@@ -208,10 +207,9 @@ add_calls("RCAC", "step", _rcac, warm_steps(), lambda: dict(z=0.1), {
     "z": signal(1),
     "y": [p for p in signal(1, none=False)],
     "u_applied": [p for p in signal(1, none=False)],
-}, marks={("z", "big"): (ENGINE,), ("y", "big"): (ENGINE,),
-          ("u_applied", "big"): (ENGINE,)})
+})
 CASES.append(Case("RCAC.step(z=1e155) after sin(k)", lambda o: o.step(1e155), "z", make=_rcac,
-                  warm=lambda o: [o.step(np.sin(k)) for k in range(10)], marks=(ENGINE,)))
+                  warm=lambda o: [o.step(np.sin(k)) for k in range(10)]))
 
 
 def _engine():

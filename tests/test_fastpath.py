@@ -8,6 +8,7 @@ contract, far below any physical meaning and far above what differs in
 practice (the runs here agree bit for bit on this machine).
 """
 
+
 import copy
 
 import control as ct
@@ -47,7 +48,10 @@ def _compare_simulate(G, make, r, **kw):
     for f in ("y", "z", "u", "u_applied", "x", "theta"):
         assert_same(getattr(fast, f), getattr(slow, f), f)
     assert_same_state(c2.get_state(), c1.get_state())
-    assert c1.k == c2.k == len(r) and c1.lam_k == c2.lam_k
+    # the plant arithmetic (NumPy products vs the kernel's loops) differs in the last
+    # bits, so lam_k (a ratio of traces) agrees to rounding, not always bit for bit
+    assert c1.k == c2.k == len(r)
+    assert abs(c1.lam_k - c2.lam_k) <= TOL
     return c1, c2
 
 
@@ -137,7 +141,7 @@ def test_fused_dense_step_equals_the_generic_engine_path(rng):
     kw = dict(Ru=0.1, lam=0.97, forgetting="bounded", trace_max=30.0)
     fused = rc.AdaptiveSubsystem(DenseRegressor(2, 2, 2, 2, 1, True), Nf, **kw)
     generic = rc.AdaptiveSubsystem(_Wrapped(DenseRegressor(2, 2, 2, 2, 1, True)), Nf, **kw)
-    assert fused._dense and not generic._dense
+    assert fused._compiled and not generic._compiled
     assert not engine_kernel_ready(generic)
     for _ in range(60):
         z = rng.standard_normal(2)
@@ -248,27 +252,16 @@ def test_numba_flag_follows_the_environment():
             assert _kernels.NUMBA_ENABLED
 
 
-def test_the_original_kernel_signatures_still_work(rng):
-    """engine_step and rls_rows_update (kept for callers of the foundation API)."""
+def test_rls_rows_update_is_the_exact_rls_step(rng):
+    """rls_rows_update (used by AdaptivePID, TwoStepRCAC, model refinement): one block step."""
     from retrocost.core import _kernels as K
-    ctl = rc.RCAC(2, rng.standard_normal((2, 2, 2)), Ru=0.1, lam=0.97)
-    other = copy.deepcopy(ctl)
-    for _ in range(20):
-        z = rng.standard_normal(2)
-        ctl.step(z)
-        phi = other.regressor.advance(other.u, z, z)
-        K.engine_step(other.theta, other.P, other._Phi_hist, other._ua_hist, other.Phi,
-                      other.u.copy(), other._Nf, other._Sz, other._Su, z, phi, other._S,
-                      other._lam, True, other.Phi_f, other.u_f, other.zhat, other._X, other._t,
-                      other.u)
-    np.testing.assert_array_equal(ctl.theta, other.theta)
-    np.testing.assert_array_equal(ctl.P, other.P)
     theta, P = np.zeros(3), np.eye(3)
     X, t = rng.standard_normal((2, 3)), rng.standard_normal(2)
     K.rls_rows_update(theta, P, X, t, 0.9)
     H = 0.9 * np.eye(3) + X.T @ X                  # information after one update
     np.testing.assert_allclose(P, np.linalg.inv(H), rtol=1e-12)
     np.testing.assert_allclose(theta, np.linalg.solve(H, X.T @ t), rtol=1e-12)
+    assert np.array_equal(P, P.T)
 
 
 def test_corrected_model_with_a_regressor_signal_uses_the_loop(rng):
@@ -281,3 +274,38 @@ def test_corrected_model_with_a_regressor_signal_uses_the_loop(rng):
     a = est.run(y)
     b = rc.CorrectedModel(G, rc.RCAC(2, [1.0]), regressor_signal=sig).run(y, fast=False)
     np.testing.assert_array_equal(a.v, b.v)
+
+
+@pytest.mark.parametrize("structure, order, k0",
+                         [("iir", 2, 0), ("fir", 3, 1), ("gain", None, None)])
+def test_model_refinement_loop_in_the_kernel(rng, structure, order, k0):
+    """The subsystem regressor (taps) and the linear regressor signal y0 = C0 x + D0 w."""
+    case = systems.smd_chain_maxwell()
+    mr = rc.ModelRefinement(case.model, 3, structure=structure, order=order, k0=k0, Rtheta=0.1,
+                            lam=0.999, **case.indices)
+    loop = mr.loop
+    assert loop.subsystem._compiled and loop.kernel_ready()
+    n = 300
+    w = rng.standard_normal((n, 1))
+    y = 0.1 * rng.standard_normal((n, 3))
+    a, b = copy.deepcopy(loop), copy.deepcopy(loop)
+    ra, rb = a.run(y, w, fast=False), b.run(y, w, fast=True)
+    for f in ("yhat", "z", "v", "xhat", "theta"):
+        assert_same(getattr(rb, f), getattr(ra, f), f)
+    assert_same_state(b.get_state(), a.get_state())
+
+    # the compiled taps regressor is SubsystemRegressor.advance, bit for bit
+    class PythonTaps(type(loop.subsystem.regressor)):
+        def advance(self, u_prev, y, z):
+            return super().advance(u_prev, y, z)
+
+    reg = loop.subsystem.regressor
+    Nf = loop.subsystem.Nf_current.copy()
+    args = (reg.na, reg.nb, reg.lu, reg.ly, reg.lz, reg.k0)
+    fast = rc.AdaptiveSubsystem(type(reg)(*args), Nf, Rtheta=0.1, Ru=0.01)
+    slow = rc.AdaptiveSubsystem(PythonTaps(*args), Nf, Rtheta=0.1, Ru=0.01)
+    assert fast._compiled and not slow._compiled
+    for _ in range(50):
+        z, y0 = rng.standard_normal(reg.lz), rng.standard_normal(reg.ly)
+        np.testing.assert_array_equal(fast.step(z, y=y0), slow.step(z, y=y0))
+    np.testing.assert_array_equal(fast.state_vector(), slow.state_vector())

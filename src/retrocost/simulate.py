@@ -6,7 +6,7 @@ import numpy as np
 
 from ._divergence import blank_from, first_divergence, is_diverged, run_bound, warn_diverged
 from ._validation import as_finite_vector, as_real_array, check_bool, fail, fail_type
-from .core._fastpath import as_c, engine_kernel_ready, run_engine_loop
+from .core._fastpath import as_c, engine_kernel_ready, engine_stop, run_engine_loop
 from .core.lti import as_discrete_ss
 from .errors import DIVERGENCE_BOUND, DivergenceError
 from .results import SimulationResult
@@ -298,8 +298,12 @@ def _simulate_kernel(ss, controller, R, x, W, Bw, V, limits, bound) -> Simulatio
     lo, hi = (np.zeros(m), np.zeros(m)) if limits is None else (as_c(limits[0]), as_c(limits[1]))
     x = as_c(x).copy()
     ua_prev = np.zeros(m)
-    done, rec = run_engine_loop(controller, A, B, C, Bw_k, W_k, V_k, as_c(R), x, lo, hi,
-                                limits is not None, ua_prev, False)
+    done, status, rec = run_engine_loop(controller, A, B, C, Bw_k, W_k, V_k, as_c(R), x, lo,
+                                        hi, limits is not None, ua_prev, False)
+    try:
+        engine_stop(controller, status)     # the engine diverged: marked, as when streaming
+    except DivergenceError:
+        pass
     return _kernel_result(ss.dt, R, rec, done, bound)
 
 

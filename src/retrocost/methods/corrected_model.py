@@ -19,7 +19,7 @@ import numpy as np
 from .._divergence import (blank_from, divergence_error, first_divergence, is_diverged,
                            run_bound, warn_diverged)
 from .._validation import as_finite_vector, check_bool, fail, fail_type
-from ..core._fastpath import as_c, engine_kernel_ready, run_engine_loop
+from ..core._fastpath import as_c, engine_kernel_ready, engine_stop, run_engine_loop
 from ..core.adaptive_subsystem import AdaptiveSubsystem
 from ..core.base import StreamingBase
 from ..errors import DivergenceError
@@ -57,6 +57,9 @@ class CorrectedModel(StreamingBase):
         (``subsystem.step(z, y=...)``), evaluated on the model state before its
         update. Model refinement uses it for the model's signal that drives the
         unknown subsystem. By default the regressor sees z (``y`` not passed).
+        A linear map given as an object with arrays ``C0`` (ly, nx) and ``D0``
+        (ly, nw), y0 = C0 xhat + D0 w (e.g. model refinement's
+        `LinearOutputMap`), runs in the whole-run kernel of `run` as well.
 
     Attributes
     ----------
@@ -178,8 +181,9 @@ class CorrectedModel(StreamingBase):
         `regressor_y` (nsteps, subsystem.ly), optional, gives each step's
         ``regressor_y`` (see `step`).
 
-        With a `LinearModelCopy`, no `regressor_signal` and an `AdaptiveSubsystem`
-        with a `DenseRegressor` (e.g. `RCAC`) the record runs in one compiled kernel
+        With a `LinearModelCopy`, no (or a linear) `regressor_signal` and an
+        `AdaptiveSubsystem` whose regressor the kernels advance (e.g. `RCAC`)
+        the record (and `regressor_y`, if given) runs in one compiled kernel
         (`core._kernels.closed_loop_run`), with the same result to rounding and
         the same final state as the streaming loop; ``fast=False`` forces the
         loop, ``fast=True`` requires the kernel.
@@ -198,7 +202,7 @@ class CorrectedModel(StreamingBase):
         reset = check_bool(owner, "reset", reset)
         use_kernel = False
         if fast is None or fast:
-            use_kernel = R is None and self.kernel_ready(Y, W)
+            use_kernel = self.kernel_ready(Y, W, R)
             if fast and not use_kernel:
                 raise fail(owner, "fast",
                            "False or None here (the kernel needs a LinearModelCopy, an "
@@ -208,7 +212,7 @@ class CorrectedModel(StreamingBase):
             self.reset()
         bound = run_bound(Y, W, R, self.xhat)
         if use_kernel:
-            out = self._run_kernel(Y, W, bound)
+            out = self._run_kernel(Y, W, bound, R)
         else:
             out = self._run_stream(Y, W, R, bound)
         if out.diverged_at is not None:
@@ -241,13 +245,19 @@ class CorrectedModel(StreamingBase):
         out.diverged_at = diverged
         return out
 
-    def kernel_ready(self, Y=None, W=None) -> bool:
-        """True if `run` can use the whole-run kernel (for records Y, W if given)."""
+    def kernel_ready(self, Y=None, W=None, R=None) -> bool:
+        """True if `run` can use the whole-run kernel (for records Y, W, regressor_y R)."""
         m = self._model
         sub = self.subsystem
+        rs = getattr(self, "regressor_signal", None)
         if (type(self).step is not CorrectedModel.step or not isinstance(m, LinearModelCopy)
-                or getattr(self, "regressor_signal", None) is not None
-                or not engine_kernel_ready(sub) or sub.ly != m.ny):
+                or (rs is not None and (R is not None or _linear_map(rs, sub.ly, m) is None))
+                or not engine_kernel_ready(sub)):
+            return False
+        if R is None and rs is None and sub.ly != m.ny:
+            return False
+        if R is not None and (Y is None or R.shape != (Y.shape[0], sub.ly)
+                              or not np.all(np.isfinite(R))):
             return False
         if Y is not None:
             if Y.ndim != 2 or Y.shape[1] != m.ny or not np.all(np.isfinite(Y)):
@@ -270,21 +280,40 @@ class CorrectedModel(StreamingBase):
             return as_c(W), as_c(W @ m.Dw.T), as_c(Y)
         return np.zeros((0, 0)), np.zeros((0, m.ny)), as_c(Y)
 
-    def _run_kernel(self, Y, W, bound) -> "CorrectedModelResult":
+    def _run_kernel(self, Y, W, bound, R=None) -> "CorrectedModelResult":
+        """`run` through `closed_loop_run`; `R` the regressor_y record (or None)."""
         m = self._model
         A, Bv, C, Bw = self.kernel_plant()
         W_k, V_k, R_k = self.kernel_signals(Y, W)
         lo, hi = self._limits if self._limits is not None else (np.zeros(m.nv), np.zeros(m.nv))
         x = as_c(self.xhat).copy()
         ua_prev = as_c(self.v).copy()
-        done, rec = run_engine_loop(self.subsystem, A, Bv, C, Bw, W_k, V_k, R_k, x, as_c(lo),
-                                    as_c(hi), self._limits is not None, ua_prev, self.k > 0)
+        rmap = (None if self.regressor_signal is None
+                else _linear_map(self.regressor_signal, self.subsystem.ly, m))
+        done, status, rec = run_engine_loop(
+            self.subsystem, A, Bv, C, Bw, W_k, V_k, R_k, x, as_c(lo), as_c(hi),
+            self._limits is not None, ua_prev, self.k > 0, Yr=None if R is None else as_c(R),
+            Cr=None if rmap is None else rmap[0], Dr=None if rmap is None else rmap[1])
         self.k += done
         self.xhat = x
         if done:
             self.yhat, self.z = rec["y"][done - 1].copy(), rec["z"][done - 1].copy()
             self.v = ua_prev.copy()
+        try:
+            engine_stop(self.subsystem, status)   # the engine diverged: marked, as when streaming
+        except DivergenceError:
+            pass
         return _kernel_result(Y, rec, done, bound)
+
+
+def _linear_map(signal, ly, model):
+    """(C0, D0) of a regressor signal y0 = C0 x + D0 w given as arrays, else None."""
+    C0, D0 = getattr(signal, "C0", None), getattr(signal, "D0", None)
+    if not (isinstance(C0, np.ndarray) and isinstance(D0, np.ndarray)):
+        return None
+    if C0.shape != (ly, model.nx) or D0.shape not in ((ly, model.nw), (ly, 0)):
+        return None
+    return as_c(C0), as_c(D0 if model.nw else np.zeros((ly, 0)))
 
 
 def _kernel_result(Y, rec, done, bound) -> "CorrectedModelResult":

@@ -24,7 +24,7 @@ from ...core.model_copy import LinearModelCopy, as_model_copy
 from ...core.target_filter import as_target_filter
 from ...plotting import log_ylim, moving_rms, plot_signals
 from ..control.rcac import RCAC
-from ...simulate import as_signal
+from ...simulate import as_signal, check_fast
 from ..corrected_model import CorrectedModel, CorrectedModelView, read_records
 
 __all__ = ["InputReconstructor", "InputReconstructionResult", "recon_rel_error_tail",
@@ -223,7 +223,7 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
         self.k += 1
         return v.copy()
 
-    def run(self, y, w=None, *, reset: bool = True) -> "InputReconstructionResult":
+    def run(self, y, w=None, *, reset: bool = True, fast=None) -> "InputReconstructionResult":
         """Step through a record.
 
         Parameters
@@ -232,6 +232,13 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
         w : array_like, shape (nsteps, nw), optional
         reset : bool
             Reset first (default True).
+        fast : bool, optional
+            None (default): one compiled kernel for the whole record
+            (`core._kernels.closed_loop_run`: the delay line becomes shifted
+            records, the newest measurement the regressor record) when the
+            model is linear and the engine compiled; else the streaming loop.
+            True requires the kernel, False forces the loop. Both give the
+            same result to rounding and leave the same state.
 
         Returns
         -------
@@ -244,9 +251,20 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
         owner = type(self).__name__
         Y, W = read_records(owner, self._model, y, w)
         reset = check_bool(owner, "reset", reset)
+        check_fast(owner, fast)
+        use_kernel = (fast is None or fast) and self._kernel_ready(Y, W)
+        if fast and not use_kernel:
+            raise fail(owner, "fast", "False or None here (the kernel needs a linear model and "
+                       "a compiled engine)", fast)
         if reset:
             self.reset()
         bound = run_bound(Y, W, self.xhat)
+        if use_kernel:
+            res = self._run_kernel(Y, W, bound)
+            if res.diverged_at is not None:
+                warn_diverged(owner, res.diverged_at, bound,
+                              "the estimate, the model copy or theta")
+            return res
         n = Y.shape[0]
         res = InputReconstructionResult.empty(n, self.ny, self.nu, self.nx,
                                               self.subsystem.ltheta, self._delay)
@@ -269,6 +287,33 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
         res.diverged_at = diverged
         if diverged is not None:
             warn_diverged(owner, diverged, bound, "the estimate, the model copy or theta")
+        return res
+
+
+    def _kernel_ready(self, Y, W) -> bool:
+        if type(self).step is not InputReconstructor.step or (self.nw and W is None):
+            return False
+        return self.corrected.kernel_ready(Y, W, Y if self.regress_on == "y" else None)
+
+    def _run_kernel(self, Y, W, bound) -> "InputReconstructionResult":
+        """`run` in one kernel: y(k - l), w(k - l) as records, y(k) for the regressor."""
+        n, l = Y.shape[0], self._delay
+        Ye = np.concatenate([self._y_hist[::-1], Y])          # Ye[i] = y(i - l)
+        We = None if W is None else np.concatenate([self._w_hist[::-1], W])
+        k0 = self.corrected.k
+        cm = self.corrected._run_kernel(Ye[:n], None if We is None else We[:n], bound,
+                                        Y if self.regress_on == "y" else None)
+        done = self.corrected.k - k0               # samples completed
+        if l:
+            self._y_hist = np.ascontiguousarray(Ye[done:done + l][::-1])
+            if self.nw:
+                self._w_hist = np.ascontiguousarray(We[done:done + l][::-1])
+        if done:
+            self.u_hat = self.corrected.v.copy()
+        self.k += done
+        res = InputReconstructionResult(np.arange(n, dtype=float), Y.copy(), cm.v, l, cm.z,
+                                        cm.yhat, cm.xhat, cm.theta)
+        res.diverged_at = cm.diverged_at
         return res
 
 
