@@ -9,12 +9,13 @@ Usage in a test module::
     })
 
 Each case is checked for: reset == fresh object; pickle and deepcopy continue
-bit-identically; get_state/set_state round trip; a rejected set_state (missing
-key, NaN) changes nothing; the packed state vector (state_vector /
-set_state_vector into a fresh object continues bit-identically; a wrong length
-or NaN is rejected and changes nothing); clone; step() does not mutate its
-inputs and returns a copy; NaN input raises ValueError and leaves the state
-unchanged; an informative one-line repr. Streams need >= 20 samples.
+bit-identically; get_state/set_state round trip, also into a fresh object;
+corrupted states (missing key, wrong shape, NaN, k < 0) refused without any
+change; the packed state vector (state_vector / set_state_vector into a fresh
+object continues bit-identically; a wrong length or NaN is rejected and
+changes nothing); clone; step() does not mutate its inputs and returns a copy;
+NaN input raises ValueError and leaves the state unchanged; an informative
+one-line repr. Streams need >= 20 samples.
 """
 
 from __future__ import annotations
@@ -59,6 +60,23 @@ def check_pickle(make, stream):
     np.testing.assert_array_equal(ra, _run(c, s[10:]))
 
 
+def check_pickle_keeps_settings(make, stream):
+    """pickle and deepcopy keep each setting's type (python-control systems stay themselves)."""
+    import control as ct
+    a = make()
+    _run(a, stream()[:5])
+    params = a.get_params()
+    for b in (pickle.loads(pickle.dumps(a)), copy.deepcopy(a)):
+        other = b.get_params()
+        assert other.keys() == params.keys()
+        for k, v in params.items():
+            assert type(other[k]) is type(v), f"{k}: {type(v).__name__} -> {type(other[k]).__name__}"
+            if isinstance(v, ct.StateSpace):
+                for M in ("A", "B", "C", "D"):
+                    np.testing.assert_array_equal(getattr(other[k], M), getattr(v, M))
+                assert other[k].dt == v.dt and other[k].input_labels == v.input_labels
+
+
 def check_state_round_trip(make, stream):
     s = stream()
     a = make()
@@ -69,43 +87,57 @@ def check_state_round_trip(make, stream):
     np.testing.assert_array_equal(_run(a, s[8:]), first)
 
 
-def check_set_state_rejects(make, stream):
-    """A state with a missing key or a NaN is refused, and nothing changes."""
+def check_state_into_fresh(make, stream):
+    """A fresh object given another's state continues exactly like it (no aliasing)."""
     s = stream()
     a = make()
     _run(a, s[:8])
-    saved = a.get_state()
-    before = a.state_vector()
-    if not saved:
-        return
-    missing = dict(saved)
-    missing.pop(next(iter(missing)))
-    with pytest.raises(ValueError):
-        a.set_state(missing)
-    np.testing.assert_array_equal(a.state_vector(), before)
-    path = _first_float_array(saved)
-    if path is not None:
-        bad = copy.deepcopy(saved)
-        leaf = bad
-        for key in path[:-1]:
-            leaf = leaf[key]
-        leaf[path[-1]] = np.full_like(leaf[path[-1]], np.nan)
-        with pytest.raises(ValueError, match="finite"):
+    b = make()
+    b.set_state(a.get_state())
+    np.testing.assert_array_equal(_run(b, s[8:]), _run(a, s[8:]))
+
+
+def _corruptions(state):
+    """(description, corrupted copy) pairs of a saved state: each must be refused."""
+    out = []
+    flat = [(k, v) for k, v in state.items() if isinstance(v, np.ndarray) and v.size]
+    key0 = next(iter(state))
+    missing = copy.deepcopy(state)
+    del missing[key0]
+    out.append((f"missing {key0}", missing))
+    if flat:
+        k, v = flat[0]
+        bad = copy.deepcopy(state)
+        bad[k] = np.zeros(v.shape + (2,))
+        out.append((f"{k} wrongly shaped", bad))
+        bad = copy.deepcopy(state)
+        bad[k] = np.full(v.shape, np.nan)
+        out.append((f"{k} NaN", bad))
+    if "k" in state:
+        bad = copy.deepcopy(state)
+        bad["k"] = -5
+        out.append(("k = -5", bad))
+    child = next((k for k, v in state.items() if isinstance(v, dict)), None)
+    if child is not None:
+        for what, c in _corruptions(state[child])[:2]:
+            bad = copy.deepcopy(state)
+            bad[child] = c
+            out.append((f"{child}: {what}", bad))
+    return out
+
+
+def check_bad_state_refused(make, stream):
+    """A corrupted state is refused with a ValueError/TypeError, and nothing changes."""
+    s = stream()
+    a = make()
+    _run(a, s[:10])
+    saved = _arrays(a.get_state())
+    for what, bad in _corruptions(a.get_state()):
+        with pytest.raises((ValueError, TypeError)):
             a.set_state(bad)
-        np.testing.assert_array_equal(a.state_vector(), before)
-    a.set_state(saved)
-    np.testing.assert_array_equal(a.state_vector(), before)
-
-
-def _first_float_array(state, path=()):
-    for k, v in state.items():
-        if isinstance(v, dict):
-            found = _first_float_array(v, path + (k,))
-            if found is not None:
-                return found
-        elif isinstance(v, np.ndarray) and v.dtype.kind == "f" and v.size:
-            return path + (k,)
-    return None
+        after = _arrays(a.get_state())
+        for k, v in saved.items():
+            np.testing.assert_array_equal(after[k], v, err_msg=f"{what}: {k} changed")
 
 
 def check_state_vector(make, stream):
@@ -177,8 +209,9 @@ def check_repr(make, stream):
     assert "\n" not in text and len(text) < 400, text
 
 
-CHECKS = [check_reset, check_pickle, check_state_round_trip, check_set_state_rejects,
-          check_state_vector, check_state_vector_rejects, check_clone,
+CHECKS = [check_reset, check_pickle, check_pickle_keeps_settings, check_state_round_trip,
+          check_state_into_fresh, check_bad_state_refused, check_state_vector,
+          check_state_vector_rejects, check_clone,
           check_inputs_not_mutated, check_nan_leaves_state, check_repr]
 
 

@@ -99,17 +99,17 @@ def _bad_states(state):
     P = state["P"]
     asym = P.copy()
     asym[0, 1] += 1.0
-    yield "missing key", {k: v for k, v in state.items() if k != "P"}, "`state`"
-    yield "P shape", edit("P", P[:-1]), "`P`"
-    yield "P asymmetric", edit("P", asym), "`P`"
-    yield "P indefinite", edit("P", -P), "`P`"
-    yield "theta NaN", edit("theta", np.full_like(state["theta"], np.nan)), "`theta`"
-    yield "k negative", edit("k", -5), "`k`"
-    yield "k fractional", edit("k", 2.5), "`k`"
-    yield "lam_k zero", edit("lam_k", 0.0), "`lam_k`"
+    yield "missing key", {k: v for k, v in state.items() if k != "P"}, "`"
+    yield "P shape", edit("P", P[:-1]), "P"
+    yield "P asymmetric", edit("P", asym), "P"
+    yield "P indefinite", edit("P", -P), "P"
+    yield "theta NaN", edit("theta", np.full_like(state["theta"], np.nan)), "theta"
+    yield "k negative", edit("k", -5), "k"
+    yield "k fractional", edit("k", 2.5), "k"
+    yield "lam_k zero", edit("lam_k", 0.0), "lam_k"
     yield "regressor NaN", {**state, "regressor": {**state["regressor"],
-                                                   "g": np.array([np.nan, 0.0])}}, "`g`"
-    yield "theta string", edit("theta", "abc"), "`theta`"
+                                                   "g": np.array([np.nan, 0.0])}}, "g"
+    yield "theta string", edit("theta", "abc"), "theta"
 
 
 @pytest.mark.parametrize("case", [c[0] for c in _bad_states(_ctl().get_state())])
@@ -120,7 +120,7 @@ def test_set_state_is_validated_and_atomic(rng, case):
     _drive(ctl, rng, 5)
     before = ctl.state_vector()
     _, bad, name = next(c for c in _bad_states(good) if c[0] == case)
-    with pytest.raises((ValueError, TypeError), match=name):
+    with pytest.raises((ValueError, TypeError), match=f"`state[^`]*{name}"):
         ctl.set_state(bad)
     np.testing.assert_array_equal(ctl.state_vector(), before)
     ctl.set_state(good)
@@ -220,16 +220,17 @@ def test_own_output_overflow_raises_divergence_and_stays_diverged():
     assert np.all(c.step(0.1) == 0.0)
 
 
-def test_divergence_in_a_whole_run_is_the_streaming_error():
+def test_divergence_in_a_whole_run_marks_the_engine_as_the_streaming_loop_does():
+    """Both paths report the same sample, and the engine stays diverged after the run."""
     import control as ct
     G = ct.ss([[1.0]], [[1.0]], [[1.0]], 0, dt=True)
-    msgs = []
     for fast in (False, None):
         c = rc.RCAC(1, [1.0], theta0=[0.0, 1e50])
-        with pytest.raises(DivergenceError) as exc:
-            rc.simulate(G, c, 1e60 * np.ones(10), fast=fast)
-        msgs.append((str(exc.value), exc.value.step, c.k))
-    assert msgs[0] == msgs[1]
+        with pytest.warns(rc.errors.DivergenceWarning):
+            res = rc.simulate(G, c, 1e60 * np.ones(10), fast=fast)
+        assert res.diverged_at == 1 and c.k == 1
+        with pytest.raises(DivergenceError, match="diverged at step 1 .output u exceeded"):
+            c.step(0.0)
 
 
 def test_covariance_windup_is_warned_once_then_divergence(recwarn):

@@ -106,3 +106,110 @@ def _fmt(value) -> str:
             return f"{value:.4g}"
         return f"{value:.3e}"
     return str(value)
+
+
+# -- helpers for readable figures ---------------------------------------------------------
+def time_axis(n: int, dt=None):
+    """(t, xlabel): sample times in seconds when the sample time `dt` is known, else samples.
+
+    `dt` None, True or 1 (python-control's "discrete, unspecified") gives samples.
+    """
+    k = np.arange(n, dtype=float)
+    if dt is None or dt is True or (isinstance(dt, (int, float)) and float(dt) in (0.0, 1.0)):
+        return k, "k (samples)"
+    return k * float(dt), "t (s)"
+
+
+def moving_rms(x, window: int) -> np.ndarray:
+    """RMS of `x` over a trailing window of `window` samples (all columns pooled), shape (n,).
+
+    Computed by direct window sums (a convolution), not a running cumulative sum, so
+    errors that fall by twenty orders of magnitude keep their small values.
+    """
+    x = np.asarray(x, dtype=float)
+    x2 = (x.reshape(x.shape[0], -1) ** 2).mean(axis=1)
+    x2 = np.where(np.isfinite(x2), x2, 0.0)
+    window = max(1, min(int(window), x2.size))
+    sums = np.convolve(x2, np.ones(window))[: x2.size]
+    counts = np.minimum(np.arange(1, x2.size + 1), window)
+    return np.sqrt(sums / counts)
+
+
+def log_ylim(ax, *arrays, skip: int = 0, decades: float | None = None) -> None:
+    """Log-scale y limits that show the data: from robust percentiles, ignoring `skip` samples.
+
+    A single sample at 1e-16 (an exact start) no longer stretches the axis over
+    fifteen decades; `decades` caps the span below the top.
+    """
+    vals = np.concatenate([np.ravel(np.asarray(a, dtype=float)[skip:]) for a in arrays])
+    vals = vals[np.isfinite(vals) & (vals > 0)]
+    if not vals.size:
+        return
+    lo, hi = np.percentile(vals, 0.5), vals.max()
+    if decades is not None:
+        lo = max(lo, hi / 10.0 ** decades)
+    if lo >= hi:
+        lo = hi / 10.0
+    ax.set_ylim(lo / 2.0, hi * 2.0)
+
+
+_TEX = ((r"\bar\Omega", "Omega-bar"), (r"\hat u", "u-hat"), (r"\hat y", "y-hat"),
+        (r"\hat v", "v-hat"), (r"\hat x", "x-hat"), (r"\hat G", "G-hat"),
+        (r"\hat\theta", "theta-hat"), (r"\epsilon", "epsilon"), (r"\Omega", "Omega"),
+        (r"\theta", "theta"), (r"\beta", "beta"), (r"\phi", "phi"), (r"\mu", "mu"),
+        (r"\subset", "in"), (r"\dagger", "-dagger"), (r"\infty", "inf"), (r"\,", " "))
+
+
+def plain_text(text: str) -> str:
+    r"""A matplotlib title or label as plain text: ``$\bar\Omega$`` -> ``Omega-bar``."""
+    out = text or ""
+    for tex, word in _TEX:
+        out = out.replace(tex, word)
+    out = out.replace("$", "").replace("{", "").replace("}", "").replace("\\", "")
+    return " ".join(out.split())
+
+
+def legend_outside(ax, **kwargs):
+    """A legend to the right of `ax`, where it cannot hide data."""
+    kw = dict(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small",
+              borderaxespad=0.0, frameon=False)
+    kw.update(kwargs)
+    return ax.legend(**kw)
+
+
+def plot_theta(ax, t, theta, *, labels=None, top: int = 5, ylabel: str = r"$\theta$",
+               legend: bool = True):
+    """Parameter traces theta(k) that a reader can tell apart.
+
+    With at most ``top + 1`` components every trace is drawn and labelled (`labels`,
+    default theta_1, theta_2, ...). With more, the `top` components of largest
+    magnitude are drawn and labelled and the others are shown as one grey band
+    (their minimum to maximum over the components at each sample), labelled with
+    their count. The legend goes to the right of the axes.
+    """
+    theta = np.asarray(theta, dtype=float)
+    if theta.ndim == 1:
+        theta = theta[:, None]
+    n = theta.shape[1]
+    names = list(labels) if labels is not None else [rf"$\theta_{{{i + 1}}}$" for i in range(n)]
+    if n <= top + 1:
+        shown, rest = list(range(n)), []
+    else:
+        with np.errstate(invalid="ignore"):
+            size = np.nanmax(np.abs(theta), axis=0)
+        order = np.argsort(-np.where(np.isfinite(size), size, -1.0))
+        shown, rest = sorted(order[:top].tolist()), sorted(order[top:].tolist())
+    if rest:
+        band = theta[:, rest]
+        with np.errstate(invalid="ignore"):
+            ax.fill_between(t, np.nanmin(band, axis=1), np.nanmax(band, axis=1), color="0.8",
+                            lw=0, label=f"other {len(rest)} components (range)")
+    for i in shown:
+        ax.plot(t, theta[:, i], lw=0.9, label=names[i])
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    if legend:
+        legend_outside(ax, fontsize="x-small")
+    return shown
+
+__all__ += ["time_axis", "moving_rms", "log_ylim", "legend_outside", "plot_theta", "plain_text"]

@@ -5,8 +5,8 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from .._validation import fail
-from .base import StateAttributes, refuse_non_real
+from .._validation import check_real_kind, fail
+from .base import StateAttributes
 from .lti import as_discrete_ss, markov_parameters
 
 __all__ = ["TargetFilter", "AdaptiveTargetFilter", "as_target_filter"]
@@ -142,7 +142,7 @@ def _as_numerators(Nf, owner: str, *, allow_zero: bool = False) -> np.ndarray:
     if isinstance(Nf, ct.LTI) or (isinstance(Nf, tuple) and len(Nf) == 4):
         N = _fir_coefficients(Nf, owner)
     else:
-        refuse_non_real(owner, "Nf", Nf)
+        check_real_kind(owner, "Nf", Nf, "an array of shape (nf,) or (nf, lz, lu)")
         try:
             N = np.asarray(Nf, dtype=float)
         except (TypeError, ValueError):

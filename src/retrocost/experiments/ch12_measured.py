@@ -18,8 +18,11 @@ import numpy as np
 
 from ..datasets import silverbox
 from ..methods.identification.identify import identify
-from ..plotting import new_figure, plot_table
-from . import Check, Context, Outcome, experiment
+from ..plotting import new_figure
+from . import Check, Context, Outcome, Table, experiment
+from .checks import library
+
+DOCS_PAGE = "measured-data.md"
 
 #: Published simulation errors on test_arrow_full / test_arrow_no_extrapolation, mV.
 ENCODER_FULL_MV, ENCODER_NOEXT_MV = 1.406, 0.316
@@ -68,16 +71,21 @@ def _run(ctx: Context, structure: str, checks, extra_notes: str = "") -> Outcome
         metrics["map_degree"] = float(chosen["degree"])
         metrics["holdout_rms_mV"] = 1e3 * chosen["holdout_rms"]
     figures = {"test_error": _error_figure(data, e_full, init, structure),
-               "stages": plot_table([[st.name, 1e3 * st.rms, st.description[:60]]
-                                     for st in model.stages],
-                                    ["stage", "estimation RMS (mV)", "what"],
-                                    title=f"{structure}: error after each stage"),
                "model": model.plot(title=repr(model)[:90])}
+    tables = {"stages": Table(["stage", "estimation RMS (mV)", "what"],
+                              [[st.name, 1e3 * st.rms, st.description] for st in model.stages],
+                              title=f"{structure}: error after each stage")}
     notes = (f"{repr(model)}. Estimated on {n} samples of the estimation split in "
              f"{fit_s:.1f} s; test RMS {full:.3f} mV (arrow, full), {noext:.3f} mV (arrow, "
              f"no extrapolation), {multi:.3f} mV (test multisine); all choices made on "
              f"estimation data (hold-out of its last 20 %). {extra_notes}")
-    return Outcome(metrics=metrics, figures=figures, notes=notes, checks=checks)
+    return Outcome(metrics=metrics, figures=figures, notes=notes, checks=checks, tables=tables)
+
+
+def _time_budget(ctx: Context) -> list:
+    """The pipeline's time budget, held in the full form only (the quick form is shorter)."""
+    return [] if ctx.quick else [Check("fit_seconds", "<=", FIT_SECONDS_MAX, unit="s",
+                                       source=library("the pipeline's time budget"))]
 
 
 def _error_figure(data, e_full, init, structure):
@@ -102,42 +110,31 @@ def _error_figure(data, e_full, init, structure):
 
 @experiment("real-silverbox-linear", chapter="XII",
             title="measured data: Silverbox, linear output-error model by rc.identify",
-            source="reconstructed (benchmark protocol of Wigren & Schoukens, ECC 2013)")
+            source="reconstructed (benchmark protocol of Wigren & Schoukens, ECC 2013)",
+            checks=[Check("test_rms_mV_arrow_full", "within", LINEAR_FULL_MV, tolerance=1.0,
+                          tolerance_quick=1.5, unit="mV", source=LINEAR_SOURCE),
+                    Check("test_rms_mV_no_extrapolation", "within", LINEAR_NOEXT_MV,
+                          tolerance=0.5, tolerance_quick=0.8, unit="mV", source=LINEAR_SOURCE)])
 def real_silverbox_linear(ctx: Context) -> Outcome:
-    if ctx.quick:
-        checks = [Check("test_rms_mV_arrow_full", "within", LINEAR_FULL_MV, tolerance=1.5,
-                        unit="mV", source=LINEAR_SOURCE),
-                  Check("test_rms_mV_no_extrapolation", "within", LINEAR_NOEXT_MV,
-                        tolerance=0.8, unit="mV", source=LINEAR_SOURCE)]
-    else:
-        checks = [Check("test_rms_mV_arrow_full", "within", LINEAR_FULL_MV, tolerance=1.0,
-                        unit="mV", source=LINEAR_SOURCE),
-                  Check("test_rms_mV_no_extrapolation", "within", LINEAR_NOEXT_MV,
-                        tolerance=0.5, unit="mV", source=LINEAR_SOURCE),
-                  Check("fit_seconds", "<=", FIT_SECONDS_MAX, unit="s")]
-    return _run(ctx, "linear", checks)
+    return _run(ctx, "linear", _time_budget(ctx))
 
 
 @experiment("real-silverbox-feedback", chapter="XII",
             title="measured data: Silverbox, feedback structure (Duffing type) by rc.identify",
-            source="reconstructed (benchmark protocol of Wigren & Schoukens, ECC 2013)")
+            source="reconstructed (benchmark protocol of Wigren & Schoukens, ECC 2013)",
+            # the quick form (two multisine blocks, smaller searches) is held to the same
+            # accuracy targets; the encoder's no-extrapolation figure and the time budget
+            # only in the full form
+            checks=[Check("test_rms_mV_arrow_full", "<=", ENCODER_FULL_MV, unit="mV",
+                          source=ENCODER_SOURCE),
+                    Check("test_rms_mV_no_extrapolation", "<=", 0.5, unit="mV",
+                          source=library("no-extrapolation error below 0.5 mV"))])
 def real_silverbox_feedback(ctx: Context) -> Outcome:
-    if ctx.quick:
-        # the quick form (two multisine blocks, smaller searches) is held to the same
-        # accuracy targets; only the time budget is left out
-        checks = [Check("test_rms_mV_arrow_full", "<=", ENCODER_FULL_MV, unit="mV",
-                        source=ENCODER_SOURCE),
-                  Check("test_rms_mV_no_extrapolation", "<=", 0.5, unit="mV")]
-        extra = ""
-    else:
-        checks = [Check("test_rms_mV_arrow_full", "<=", ENCODER_FULL_MV, unit="mV",
-                        source=ENCODER_SOURCE),
-                  Check("test_rms_mV_no_extrapolation", "<=", 0.5, unit="mV"),
-                  Check("test_rms_mV_no_extrapolation", "<=", ENCODER_NOEXT_MV, unit="mV",
-                        source=ENCODER_SOURCE),
-                  Check("fit_seconds", "<=", FIT_SECONDS_MAX, unit="s")]
-        extra = ""
-    out = _run(ctx, "feedback", checks, extra)
+    checks = _time_budget(ctx)
+    if not ctx.quick:
+        checks.insert(0, Check("test_rms_mV_no_extrapolation", "<=", ENCODER_NOEXT_MV,
+                               unit="mV", source=ENCODER_SOURCE))
+    out = _run(ctx, "feedback", checks)
     if not ctx.quick:
         out = _second_record(out)
     return out
@@ -165,19 +162,16 @@ def _second_record(out: Outcome) -> Outcome:
 
 @experiment("real-silverbox-wiener-hammerstein", chapter="XII",
             title="measured data: Silverbox, Wiener-Hammerstein model by rc.identify",
-            source="reconstructed (benchmark protocol of Wigren & Schoukens, ECC 2013)")
+            source="reconstructed (benchmark protocol of Wigren & Schoukens, ECC 2013)",
+            # the Silverbox's nonlinearity acts in feedback: a Wiener-Hammerstein model cannot
+            # represent it and is held only to the best linear model's figures
+            checks=[Check("test_rms_mV_arrow_full", "<=", LINEAR_FULL_MV + 0.5,
+                          target_quick=LINEAR_FULL_MV + 1.5, unit="mV", source=LINEAR_SOURCE),
+                    Check("test_rms_mV_no_extrapolation", "<=", LINEAR_NOEXT_MV,
+                          target_quick=LINEAR_NOEXT_MV + 0.8, unit="mV",
+                          source=LINEAR_SOURCE)])
 def real_silverbox_wiener_hammerstein(ctx: Context) -> Outcome:
-    # the Silverbox's nonlinearity acts in feedback: a Wiener-Hammerstein model cannot
-    # represent it and is held only to the best linear model's figures
-    tol = 1.5 if ctx.quick else 0.5
-    checks = [Check("test_rms_mV_arrow_full", "<=", LINEAR_FULL_MV + tol, unit="mV",
-                    source=LINEAR_SOURCE),
-              Check("test_rms_mV_no_extrapolation", "<=", LINEAR_NOEXT_MV + (0.8 if ctx.quick
-                                                                              else 0.0),
-                    unit="mV", source=LINEAR_SOURCE)]
-    if not ctx.quick:
-        checks.append(Check("fit_seconds", "<=", FIT_SECONDS_MAX, unit="s"))
-    return _run(ctx, "wiener-hammerstein", checks,
+    return _run(ctx, "wiener-hammerstein", _time_budget(ctx),
                 "The Silverbox's cubic acts in feedback (on the output): a static map "
                 "between two linear blocks cannot reproduce its amplitude-dependent "
                 "resonance, so this structure stays near the best linear model.")

@@ -16,14 +16,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import as_finite_vector, fail
+from .._divergence import (blank_from, divergence_error, first_divergence, is_diverged,
+                           run_bound, warn_diverged)
+from .._validation import as_finite_vector, check_bool, fail, fail_type
 from ..core._fastpath import as_c, engine_kernel_ready, engine_stop, run_engine_loop
 from ..core.adaptive_subsystem import AdaptiveSubsystem
 from ..core.base import StreamingBase
+from ..errors import DivergenceError
 from ..core.model_copy import LinearModelCopy, as_model_copy
-from ..plotting import new_figure, plot_signals
+from ..plotting import legend_outside, new_figure, plot_signals, plot_theta
+from ..simulate import as_signal, check_fast, check_limits
 
-__all__ = ["CorrectedModel", "CorrectedModelResult", "CorrectedModelView"]
+__all__ = ["CorrectedModel", "CorrectedModelResult", "CorrectedModelView", "read_records"]
 
 
 class CorrectedModel(StreamingBase):
@@ -53,6 +57,9 @@ class CorrectedModel(StreamingBase):
         (``subsystem.step(z, y=...)``), evaluated on the model state before its
         update. Model refinement uses it for the model's signal that drives the
         unknown subsystem. By default the regressor sees z (``y`` not passed).
+        A linear map given as an object with arrays ``C0`` (ly, nx) and ``D0``
+        (ly, nw), y0 = C0 xhat + D0 w (e.g. model refinement's
+        `LinearOutputMap`), runs in the whole-run kernel of `run` as well.
 
     Attributes
     ----------
@@ -88,16 +95,7 @@ class CorrectedModel(StreamingBase):
                        f"lz={subsystem.lz}, lu={subsystem.lu}")
         self._x0 = (np.zeros(self._model.nx) if x0 is None
                     else as_finite_vector(owner, "x0", x0, self._model.nx).copy())
-        self._limits = None
-        if v_limits is not None:
-            try:
-                lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), (self._model.nv,)).copy()
-                          for b in v_limits)
-            except (TypeError, ValueError):
-                raise fail(owner, "v_limits", "a pair (low, high)", v_limits) from None
-            if np.any(lo > hi) or np.any(np.isnan(lo)) or np.any(np.isnan(hi)):
-                raise fail(owner, "v_limits", "(low, high) with low <= high", v_limits)
-            self._limits = (lo, hi)
+        self._limits = check_limits(owner, "v_limits", v_limits, self._model.nv)
         self.reset()
 
     @property
@@ -131,27 +129,50 @@ class CorrectedModel(StreamingBase):
         owner = type(self).__name__
         m = self._model
         y = as_finite_vector(owner, "y", y, m.ny)
+        w = self._read_w(owner, w)
+        sub = self.subsystem
+        yr = (None if regressor_y is None
+              else as_finite_vector(owner, "regressor_y", regressor_y, sub.ly))
+        # everything is checked; from here on only the object's own numbers can fail
+        k = self.k
+        with np.errstate(over="ignore", invalid="ignore"):
+            yhat = _model_vector(m.output(self.xhat, w), m.ny, owner, "the model's output h")
+            if is_diverged(yhat):
+                raise divergence_error(owner, "the model output yhat", k)
+            z = yhat - y
+            if is_diverged(z):
+                raise divergence_error(owner, "the residual z = yhat - y", k)
+            if yr is None and self.regressor_signal is not None:
+                yr = _model_vector(self.regressor_signal(self.xhat, w), sub.ly, owner,
+                                   "`regressor_signal`")
+                if is_diverged(yr):
+                    raise divergence_error(owner, "the regressor signal", k)
+            if self._limits is None:
+                v = sub.step(z, y=yr)
+            else:
+                v = np.clip(sub.step(z, y=yr, u_applied=self.v if self.k else None),
+                            *self._limits)
+            if is_diverged(v):
+                raise divergence_error(owner, "the adaptive signal v", k)
+            x_next = _model_vector(m.advance(self.xhat, v, w), m.nx, owner,
+                                   "the model's update f")
+            if is_diverged(x_next):
+                raise divergence_error(owner, "the model state xhat", k)
+        self.xhat = x_next
+        self.yhat, self.z, self.v = yhat, z, np.array(v, dtype=float)
+        self.k += 1
+        return self.v.copy()
+
+    def _read_w(self, owner, w):
+        m = self._model
         if m.nw:
             if w is None:
-                raise fail(owner, "w", f"given each step (the model has {m.nw} known inputs)", None)
-            w = as_finite_vector(owner, "w", w, m.nw)
-        yhat = m.output(self.xhat, w)
-        z = yhat - y
-        if regressor_y is not None:
-            yr = regressor_y
-        elif self.regressor_signal is not None:
-            yr = self.regressor_signal(self.xhat, w)
-        else:
-            yr = None
-        if self._limits is None:
-            v = self.subsystem.step(z, y=yr)
-        else:
-            v = np.clip(self.subsystem.step(z, y=yr, u_applied=self.v if self.k else None),
-                        *self._limits)
-        self.xhat = m.advance(self.xhat, v, w)
-        self.yhat, self.z, self.v = yhat, z, v
-        self.k += 1
-        return v.copy()
+                raise fail_type(owner, "w", f"given each step (the model has {m.nw} known inputs)",
+                           None)
+            return as_finite_vector(owner, "w", w, m.nw)
+        if w is not None and np.size(w):
+            raise fail(owner, "w", "None (the model has no known inputs)", w)
+        return None
 
     def run(self, y, w=None, *, regressor_y=None, reset: bool = True,
             fast=None) -> "CorrectedModelResult":
@@ -160,55 +181,80 @@ class CorrectedModel(StreamingBase):
         `regressor_y` (nsteps, subsystem.ly), optional, gives each step's
         ``regressor_y`` (see `step`).
 
-        With a `LinearModelCopy`, no `regressor_signal` and an `AdaptiveSubsystem`
-        with a `DenseRegressor` (e.g. `RCAC`) the record (and `regressor_y`, if
-        given) runs in one compiled kernel (`core._kernels.closed_loop_run`),
-        with the same result to rounding and the same final state as the
-        streaming loop; ``fast=False`` forces the loop, ``fast=True`` requires
-        the kernel.
+        With a `LinearModelCopy`, no (or a linear) `regressor_signal` and an
+        `AdaptiveSubsystem` whose regressor the kernels advance (e.g. `RCAC`)
+        the record (and `regressor_y`, if given) runs in one compiled kernel
+        (`core._kernels.closed_loop_run`), with the same result to rounding and
+        the same final state as the streaming loop; ``fast=False`` forces the
+        loop, ``fast=True`` requires the kernel.
+
+        Records are checked before anything changes (real, finite, of the
+        right shape). A run whose model state, signals or theta diverge stops
+        there: ``res.diverged_at`` names the sample, the rows from it on are
+        NaN and a `DivergenceWarning` is issued.
         """
-        Y = np.asarray(y, dtype=float).reshape(len(y), -1)
-        W = None if w is None else np.asarray(w, dtype=float).reshape(len(w), -1)
+        owner = type(self).__name__
+        Y, W = read_records(owner, self._model, y, w)
+        n = Y.shape[0]
         R = (None if regressor_y is None
-             else np.asarray(regressor_y, dtype=float).reshape(len(regressor_y), -1))
-        if R is not None and R.shape[0] != Y.shape[0]:
-            raise fail(type(self).__name__, "regressor_y",
-                       f"an array with one row per sample ({Y.shape[0]})", f"shape {R.shape}")
-        if fast is not None and not isinstance(fast, (bool, np.bool_)):
-            raise fail(type(self).__name__, "fast", "None, True or False", fast)
+             else as_signal(owner, "regressor_y", regressor_y, n, self.subsystem.ly))
+        check_fast(owner, fast)
+        reset = check_bool(owner, "reset", reset)
         use_kernel = False
         if fast is None or fast:
             use_kernel = self.kernel_ready(Y, W, R)
             if fast and not use_kernel:
-                raise fail(type(self).__name__, "fast",
+                raise fail(owner, "fast",
                            "False or None here (the kernel needs a LinearModelCopy, an "
                            "AdaptiveSubsystem with a DenseRegressor and finite records of the "
                            "right shape)", fast)
         if reset:
             self.reset()
+        bound = run_bound(Y, W, R, self.xhat)
         if use_kernel:
-            return self._run_kernel(Y, W, R)
+            out = self._run_kernel(Y, W, bound, R)
+        else:
+            out = self._run_stream(Y, W, R, bound)
+        if out.diverged_at is not None:
+            warn_diverged(owner, out.diverged_at, bound, "the model copy's signals or state")
+        return out
+
+    def _run_stream(self, Y, W, R, bound) -> "CorrectedModelResult":
+        """The streaming loop of `run`; stops at the first diverged sample."""
         n = Y.shape[0]
         out = CorrectedModelResult.empty(n, self._model.ny, self._model.nv, self._model.nx,
                                          self.subsystem.ltheta)
+        out.y[:] = Y
+        diverged = None
         for k in range(n):
             out.xhat[k] = self.xhat
             wk = None if W is None else W[k]
-            out.v[k] = (self.step(Y[k], wk) if R is None
-                        else self.step(Y[k], wk, regressor_y=R[k]))
-            out.y[k], out.yhat[k], out.z[k] = Y[k], self.yhat, self.z
+            try:
+                out.v[k] = (self.step(Y[k], wk) if R is None
+                            else self.step(Y[k], wk, regressor_y=R[k]))
+            except DivergenceError:
+                diverged = k
+                break
+            out.yhat[k], out.z[k] = self.yhat, self.z
             out.theta[k] = self.subsystem.theta
+            if first_divergence(out.xhat[k:k + 1], out.yhat[k:k + 1], out.v[k:k + 1],
+                                out.theta[k:k + 1], bound=bound) is not None:
+                diverged = k
+                break
+        blank_from(diverged, out.yhat, out.z, out.v, out.xhat, out.theta)
+        out.diverged_at = diverged
         return out
 
     def kernel_ready(self, Y=None, W=None, R=None) -> bool:
-        """True if `run` can use the whole-run kernel (for records Y, W, regressor_y R if given)."""
+        """True if `run` can use the whole-run kernel (for records Y, W, regressor_y R)."""
         m = self._model
         sub = self.subsystem
+        rs = getattr(self, "regressor_signal", None)
         if (type(self).step is not CorrectedModel.step or not isinstance(m, LinearModelCopy)
-                or getattr(self, "regressor_signal", None) is not None
+                or (rs is not None and (R is not None or _linear_map(rs, sub.ly, m) is None))
                 or not engine_kernel_ready(sub)):
             return False
-        if R is None and sub.ly != m.ny:
+        if R is None and rs is None and sub.ly != m.ny:
             return False
         if R is not None and (Y is None or R.shape != (Y.shape[0], sub.ly)
                               or not np.all(np.isfinite(R))):
@@ -234,7 +280,7 @@ class CorrectedModel(StreamingBase):
             return as_c(W), as_c(W @ m.Dw.T), as_c(Y)
         return np.zeros((0, 0)), np.zeros((0, m.ny)), as_c(Y)
 
-    def _run_kernel(self, Y, W, R=None) -> "CorrectedModelResult":
+    def _run_kernel(self, Y, W, bound, R=None) -> "CorrectedModelResult":
         """`run` through `closed_loop_run`; `R` the regressor_y record (or None)."""
         m = self._model
         A, Bv, C, Bw = self.kernel_plant()
@@ -242,25 +288,76 @@ class CorrectedModel(StreamingBase):
         lo, hi = self._limits if self._limits is not None else (np.zeros(m.nv), np.zeros(m.nv))
         x = as_c(self.xhat).copy()
         ua_prev = as_c(self.v).copy()
-        done, status, rec = run_engine_loop(self.subsystem, A, Bv, C, Bw, W_k, V_k, R_k, x,
-                                            as_c(lo), as_c(hi), self._limits is not None,
-                                            ua_prev, self.k > 0,
-                                            Yr=None if R is None else as_c(R))
-        n = Y.shape[0]
+        rmap = (None if self.regressor_signal is None
+                else _linear_map(self.regressor_signal, self.subsystem.ly, m))
+        done, status, rec = run_engine_loop(
+            self.subsystem, A, Bv, C, Bw, W_k, V_k, R_k, x, as_c(lo), as_c(hi),
+            self._limits is not None, ua_prev, self.k > 0, Yr=None if R is None else as_c(R),
+            Cr=None if rmap is None else rmap[0], Dr=None if rmap is None else rmap[1])
         self.k += done
         self.xhat = x
         if done:
             self.yhat, self.z = rec["y"][done - 1].copy(), rec["z"][done - 1].copy()
             self.v = ua_prev.copy()
-        engine_stop(self.subsystem, status)
-        if done < n:
-            # the loop became non-finite: the streaming step raises its own error
-            self.step(Y[done], None if W is None else W[done],
-                      regressor_y=None if R is None else R[done])
-            raise fail(type(self).__name__, "y", "a record the model copy can follow",
-                       f"a non-finite signal at sample {done}")
-        return CorrectedModelResult(np.arange(n, dtype=float), Y.copy(), rec["y"], rec["z"],
-                                    rec["u_applied"], rec["x"], rec["theta"])
+        try:
+            engine_stop(self.subsystem, status)   # the engine diverged: marked, as when streaming
+        except DivergenceError:
+            pass
+        return _kernel_result(Y, rec, done, bound)
+
+
+def _linear_map(signal, ly, model):
+    """(C0, D0) of a regressor signal y0 = C0 x + D0 w given as arrays, else None."""
+    C0, D0 = getattr(signal, "C0", None), getattr(signal, "D0", None)
+    if not (isinstance(C0, np.ndarray) and isinstance(D0, np.ndarray)):
+        return None
+    if C0.shape != (ly, model.nx) or D0.shape not in ((ly, model.nw), (ly, 0)):
+        return None
+    return as_c(C0), as_c(D0 if model.nw else np.zeros((ly, 0)))
+
+
+def _kernel_result(Y, rec, done, bound) -> "CorrectedModelResult":
+    """The kernel's records as a result, NaN from the first diverged sample on.
+
+    The kernel stops at a non-finite signal (`done` < nsteps); a recorded row
+    beyond `bound` before that is the divergence as well (as in `_run_stream`).
+    """
+    n = Y.shape[0]
+    k = first_divergence(rec["x"], rec["y"], rec["u_applied"], rec["theta"], stop=done,
+                         bound=bound)
+    diverged = k if k is not None else (done if done < n else None)
+    blank_from(diverged, rec["y"], rec["z"], rec["u_applied"], rec["x"], rec["theta"])
+    return CorrectedModelResult(np.arange(n, dtype=float), Y.copy(), rec["y"], rec["z"],
+                                rec["u_applied"], rec["x"], rec["theta"], diverged)
+
+
+def read_records(owner: str, model, y, w):
+    """Measurement and known-input records of a whole run, checked: (Y (n, ny), W (n, nw) or None).
+
+    `model` is the model copy (its ny and nw); w is required when the model
+    has known inputs and refused when it has none.
+    """
+    Y = as_signal(owner, "y", y, None, model.ny)
+    W = None
+    if model.nw:
+        if w is None:
+            raise fail_type(owner, "w", f"given (the model has {model.nw} known inputs)", None)
+        W = as_signal(owner, "w", w, Y.shape[0], model.nw)
+    elif w is not None and np.size(w):
+        raise fail(owner, "w", "None (the model has no known inputs)", f"shape {np.shape(w)}")
+    return Y, W
+
+
+def _model_vector(value, size, owner, what) -> np.ndarray:
+    """A model copy's output as a new float vector of `size` (a clear error otherwise)."""
+    try:
+        arr = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.shape != (size,):
+        raise fail(owner, "model", f"a model whose {what} returns {size} real value(s)",
+                   value if arr is None else f"shape {np.shape(value)}")
+    return arr
 
 
 class CorrectedModelView:
@@ -322,6 +419,28 @@ class CorrectedModelResult:
     xhat : ndarray (nsteps, nx)
         Model state at each sample (before its update).
     theta : ndarray (nsteps, ltheta)
+    diverged_at : int or None
+        First sample at which the model copy's state or signals (or theta)
+        became non-finite or exceeded the run's bound
+        (`retrocost._divergence.run_bound`); None if the run did not diverge.
+        Rows from that sample on are NaN.
+
+    Methods
+    -------
+    plot(title=None, v_true=None)
+        Figure of y and yhat, z, v (with its truth if given) and theta.
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct, retrocost as rc
+    >>> G = ct.ss([[0.5]], [[1.0]], [[1.0]], 0, dt=1)
+    >>> u = np.sin(0.3 * np.arange(400))
+    >>> y = ct.forced_response(G, T=np.arange(400), U=u).outputs.reshape(-1, 1)
+    >>> res = rc.InputReconstructor(G, 4, nf=2).corrected.run(y)   # the shared loop
+    >>> res.yhat.shape, res.v.shape
+    ((400, 1), (400, 1))
+    >>> bool(np.sqrt(np.mean(res.z[-80:] ** 2)) < 0.05)
+    True
     """
 
     time: np.ndarray
@@ -331,6 +450,7 @@ class CorrectedModelResult:
     v: np.ndarray
     xhat: np.ndarray
     theta: np.ndarray
+    diverged_at: int | None = None
 
     @classmethod
     def empty(cls, n, ny, nv, nx, lt):
@@ -347,8 +467,9 @@ class CorrectedModelResult:
         if v_true is not None:
             plot_signals(axes[2], t, v_true, label="true", style="-", alpha=0.5)
         plot_signals(axes[2], t, self.v, label="v", ylabel="v", style="--")
-        plot_signals(axes[3], t, self.theta, label=r"$\theta$", ylabel=r"$\theta$",
-                     legend=False, lw=0.8)
+        plot_theta(axes[3], t, self.theta)
+        for ax in axes[:3]:                    # the same width as the theta panel
+            legend_outside(ax, fontsize="x-small")
         axes[-1].set_xlabel("k (samples)")
         if title:
             axes[0].set_title(title)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..._validation import as_finite_vector, check_int, fail
+from ..._validation import as_finite_vector, check_bool, check_int, check_size, fail
 from ...core.base import StreamingBase
 from ...core.model_copy import NonlinearModelCopy, as_model_copy
 from ...plotting import new_figure, plot_signals
@@ -119,11 +119,16 @@ class AdaptiveStateEstimator(CorrectedModelView, StreamingBase):
         self.v_limits = v_limits
         copy_ = as_model_copy(model, owner)
         check_int(owner, "nc", nc, minimum=1)
+        check_bool(owner, "integrator", integrator)
+        at = (None if linearize_at is None
+              else as_finite_vector(owner, "linearize_at", linearize_at, copy_.nx))
+        from ..control.rcac import check_rcac_size
+        check_rcac_size(owner, nc, copy_.nv, copy_.ny, copy_.ny, bool(integrator))
         if Nf is None:
             n = check_int(owner, "nf", nf, minimum=1)
+            check_size(owner, "nf", 8.0 * n * (copy_.ny * copy_.nv + copy_.nx), nf,
+                       what=f"{n} Markov parameters")
             if isinstance(copy_, NonlinearModelCopy):
-                at = (None if linearize_at is None
-                      else as_finite_vector(owner, "linearize_at", linearize_at, copy_.nx))
                 Nf_used = copy_.markov_parameters(n, x=at)
             else:
                 Nf_used = copy_.markov_parameters(n)
@@ -207,6 +212,28 @@ class StateEstimateResult(CorrectedModelResult):
     xhat : ndarray (nsteps, nx)
         ``xhat[k]``: the estimate of x(k), from the measurements before k.
     theta : ndarray (nsteps, ltheta)
+
+    Methods
+    -------
+    errors(x_true)
+        xhat - x, shape (nsteps, nx).
+    plot(title=None, x_true=None, v_true=None, state_names=None)
+        One panel per state (with its truth if given), then v.
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct, retrocost as rc
+    >>> from retrocost.core.model_copy import LinearModelCopy
+    >>> G = ct.ss([[0.9, 0.1], [0.0, 0.8]], [[0.0], [1.0]], [[1.0, 0.0]], 0, dt=1)
+    >>> w = np.sin(0.2 * np.arange(800))                   # the unknown input
+    >>> out = ct.forced_response(G, T=np.arange(800), U=w, return_x=True)
+    >>> ase = rc.AdaptiveStateEstimator(LinearModelCopy(G, v_inputs=[0], w_inputs=[]), nc=4,
+    ...                                 nf=4)
+    >>> res = ase.run(out.outputs.reshape(-1, 1))
+    >>> res.xhat.shape, res.v.shape                         # xhat[k] estimates x(k)
+    ((800, 2), (800, 1))
+    >>> res.errors(out.states.T).shape                      # xhat - x
+    (800, 2)
     """
 
     def errors(self, x_true) -> np.ndarray:

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..._validation import as_finite_vector, check_int, check_real, fail
+from ..._validation import as_finite_vector, as_real_array, check_int, check_real, check_size, fail
 from ...core.base import StreamingBase
 from ...plotting import new_figure
 
@@ -41,6 +41,7 @@ def check_period(owner: str, period) -> int:
     N0 = check_int(owner, "period", period, minimum=8)
     if N0 % 4:
         raise fail(owner, "period", "a multiple of 4 (the windows are split in quarters)", period)
+    check_size(owner, "period", 8.0 * (N0 + 1), period, what=f"a window of {N0 + 1} samples")
     return N0
 
 
@@ -71,7 +72,7 @@ def symmetry_index(x, period) -> np.ndarray:
     """
     owner = "symmetry_index"
     N0 = check_period(owner, period)
-    x = np.asarray(x, dtype=float).reshape(-1)
+    x = as_real_array(owner, "x", x, finite=False).reshape(-1)
     if x.size <= N0:
         raise fail(owner, "x", f"longer than one period ({N0} samples)", f"shape {x.shape}")
     if not np.all(np.isfinite(x)):
@@ -107,6 +108,21 @@ class SymmetryResult:
     depth : ndarray (npts,)
         folded beta at each point (0 for an exact symmetry).
     period : int
+
+    Methods
+    -------
+    even
+        Property: two points per half period (an even map's extra symmetry).
+    plot(ax=None, title=None)
+        beta(k) against the window start, the points marked (Figs. 3.6, 7.4).
+
+    Examples
+    --------
+    >>> import numpy as np, retrocost as rc
+    >>> y = np.sin(2 * np.pi * (np.arange(1000) - 7.0) / 100) ** 3   # peaks at 32 (mod 50)
+    >>> s = rc.symmetry_search(y, period=100)
+    >>> round(float(s.points[0]), 1), s.even
+    (32.0, False)
     """
 
     beta: np.ndarray
@@ -166,7 +182,7 @@ def symmetry_search(x, period, *, start: int = 0, tol: float = 0.02) -> Symmetry
     N0 = check_period(owner, period)
     start = check_int(owner, "start", start, minimum=0)
     tol = check_real(owner, "tol", tol, low=0.0, high=1.0)
-    x = np.asarray(x, dtype=float).reshape(-1)
+    x = as_real_array(owner, "x", x, finite=False).reshape(-1)
     if x.size - start < N0 + N0 // 2:
         raise fail(owner, "x", f"at least {N0 + N0 // 2} samples after `start`",
                    f"{x.size - start} samples")
@@ -213,6 +229,7 @@ class SymmetrySearch(StreamingBase):
     """
 
     _state_attrs = ("_buf", "k", "beta")
+    _nan_state = ("beta",)
 
     def __init__(self, period):
         self.period = period
