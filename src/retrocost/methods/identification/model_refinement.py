@@ -74,9 +74,11 @@ from .subsystem import (STRUCTURES, SubsystemStructure, close_subsystem_loop,
 PARAMETER_REGRESSORS = ("identity", "integrator")
 
 #: Taps of the default sensitivity target filter of a parameter (the last carries the
-#: tail of the sensitivity). Measured on mr-duffing-parameters and mr-tanks-parameters:
-#: 20 taps reach 1 % within 2000 samples where 1 tap takes 2-3 times longer; the
-#: final accuracy is the same (docs/ch04-model-refinement.md).
+#: tail of the sensitivity). It should cover the model's settling time: measured on the
+#: experiments' data (20000 samples, largest relative error at the end), Duffing (settles
+#: in ~20 samples) 0.0043 / 0.0007 / 0.0036 / 0.0029 and cascaded tanks (~35-sample time
+#: constants) 0.19 / 0.028 / 0.0016 / 0.0003 with 1 / 5 / 20 / 40 taps
+#: (docs/ch04-model-refinement.md).
 PARAMETER_NF = 20
 
 __all__ = ["ModelRefinement", "ModelRefinementResult", "LinearOutputMap"]
