@@ -1,5 +1,7 @@
 """Semi-parametric Wiener identification (chapter VII)."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -40,7 +42,7 @@ def test_argument_scale_metric_finds_lambda():
 def test_identify_smooth_cases(plant, W, rng):
     G = plant()
     S, u, y, uh, yh, sigma = _data(G, W, rng)
-    res = rc.identify_wiener(uh, yh, u, y, period=N0)
+    res = rc.identify_wiener(u, y, uh, yh, period=N0)
     g0 = _gain(G, 2 * np.pi / N0)
     nl, lam = nl_rel_error_scaled_argument(res.static_map, W, -A0 * g0, A0 * g0, g0)
     lin, _ = frequency_rel_error(res.b, res.a, G)
@@ -57,7 +59,7 @@ def test_shift_matches_the_phase_of_L():
     G = block_mp()
     rng = np.random.default_rng(3)
     S, u, y, uh, yh, _ = _data(G, deadzone, rng, n1=2000)
-    res = rc.identify_wiener(uh, yh, u, y, period=N0)
+    res = rc.identify_wiener(u, y, uh, yh, period=N0)
     w0 = 2 * np.pi / N0
     lag = -np.angle(complex(np.asarray(G(np.exp(1j * w0))).reshape(-1)[0])) / w0
     d = (res.shift - lag + N0 / 4) % (N0 / 2) - N0 / 4
@@ -67,14 +69,46 @@ def test_shift_matches_the_phase_of_L():
 def test_even_map_needs_a_gain(rng):
     S, u, y, uh, yh, _ = _data(block_mp(), square, rng, n1=500)
     with pytest.raises(ValueError, match="`gain`"):
-        rc.identify_wiener(uh, yh, u, y, period=N0)
+        rc.identify_wiener(u, y, uh, yh, period=N0)
 
 
 def test_bad_records(rng):
     S, u, y, uh, yh, _ = _data(block_mp(), deadzone, rng, n1=200)
     with pytest.raises(ValueError, match="`y`"):
-        rc.identify_wiener(uh, yh, u, y[:-1], period=N0)
+        rc.identify_wiener(u, y[:-1], uh, yh, period=N0)
     with pytest.raises(ValueError, match="`period`"):
-        rc.identify_wiener(uh, yh, u, y, period=30)
+        rc.identify_wiener(u, y, uh, yh, period=30)
     with pytest.raises(ValueError, match="`order`"):
-        rc.identify_wiener(uh, yh, u, y, period=N0, order=0)
+        rc.identify_wiener(u, y, uh, yh, period=N0, order=0)
+
+
+def test_old_argument_order_still_works_with_a_deprecation_warning():
+    """identify_wiener(u_harmonic, y_harmonic, u, y) of 0.1: recognised by the records."""
+    rng = np.random.default_rng(5)
+    S, u, y, uh, yh, _ = _data(block_mp(), deadzone, rng, n1=1500)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")           # the new order warns about nothing
+        new = rc.identify_wiener(u, y, uh, yh, period=N0)
+        kw = rc.identify_wiener(y_harmonic=yh, u_harmonic=uh, y=y, u=u, period=N0)
+    with pytest.warns(DeprecationWarning, match=r"identify_wiener\(u, y, u_harmonic"):
+        old = rc.identify_wiener(uh, yh, u, y, period=N0)
+    for res in (kw, old):
+        np.testing.assert_array_equal(res.b, new.b)
+        np.testing.assert_array_equal(res.a, new.a)
+        np.testing.assert_array_equal(res.static_map.values, new.static_map.values)
+
+
+def test_argument_order_detection_reads_the_inputs():
+    from retrocost.methods.identification.harmonic import harmonic_residual
+
+    k = np.arange(1000)
+    sine = 3.0 * np.sin(2 * np.pi * k / N0 + 0.4)
+    assert harmonic_residual(sine, N0) < 1e-12
+    # a measured sine (16-bit quantisation of a 10 V range, 50 dB noise) is still one
+    q = 20.0 / 2 ** 16
+    rng = np.random.default_rng(0)
+    measured = np.round((sine + 3.0 * 10 ** (-50 / 20) * rng.standard_normal(k.size)) / q) * q
+    assert harmonic_residual(measured, N0) < 0.01
+    assert harmonic_residual(rng.standard_normal(k.size), N0) > 0.5
+    assert harmonic_residual(np.ones(k.size), N0) == np.inf
+    assert harmonic_residual(sine[:10], N0) == np.inf

@@ -245,7 +245,7 @@ def _wiener_data(nl, plant, ctx_quick, rng, noise_fraction=0.0):
 
 
 def _wiener_fit(d):
-    res = identify_wiener(d["uh"], d["yh"], d["u"], d["y"], period=PERIOD,
+    res = identify_wiener(d["u"], d["y"], d["uh"], d["yh"], period=PERIOD,
                           order=RCO_ORDER_WIENER, Rtheta=RCO_ALPHA_WIENER)
     pem = pem_wiener([(d["u"], d["y"]), (d["uh"], d["yh"])], na=BASELINE_ORDER,
                      nb=BASELINE_ORDER)

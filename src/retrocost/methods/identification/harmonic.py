@@ -18,7 +18,7 @@ import scipy.optimize as spo
 from ..._validation import check_int, fail
 from .symmetry import check_period
 
-__all__ = ["Harmonic", "fit_harmonic", "steady_start", "fit_percent",
+__all__ = ["Harmonic", "fit_harmonic", "harmonic_residual", "steady_start", "fit_percent",
            "nl_rel_error_scaled_output", "nl_rel_error_scaled_argument", "frequency_rel_error"]
 
 HARMONIC_RTOL = 1e-6   # a "single harmonic" input must fit c0 + A0 sin(...) to this relative RMS
@@ -58,18 +58,41 @@ def fit_harmonic(u, period, owner: str = "fit_harmonic") -> Harmonic:
     if u.size < N0 or not np.all(np.isfinite(u)):
         raise fail(owner, "u_harmonic", f"finite, at least one period ({N0} samples)",
                    f"shape {u.shape}")
-    k = np.arange(u.size)
-    w = 2 * np.pi / N0
-    X = np.column_stack([np.ones_like(u), np.sin(w * k), np.cos(w * k)])
-    c, *_ = np.linalg.lstsq(X, u, rcond=None)
+    c, resid = _harmonic_lstsq(u, N0)
     amp = float(np.hypot(c[1], c[2]))
-    resid = np.sqrt(np.mean((X @ c - u) ** 2))
     if amp == 0 or resid > HARMONIC_RTOL * max(amp, abs(c[0])):
         raise fail(owner, "u_harmonic",
                    f"a single harmonic c0 + A0 sin(2 pi k / {N0} + phi) (relative residual "
                    f"<= {HARMONIC_RTOL:g})", f"residual {resid:.3g} for amplitude {amp:.3g}")
     # A0 sin(wk + phi) = A0 cos(phi) sin(wk) + A0 sin(phi) cos(wk)
     return Harmonic(float(c[0]), amp, float(np.arctan2(c[2], c[1])), N0)
+
+
+def _harmonic_lstsq(u, N0):
+    """(c0, A0 cos(phi), A0 sin(phi)) by least squares and the RMS residual."""
+    k = np.arange(u.size)
+    w = 2 * np.pi / N0
+    X = np.column_stack([np.ones_like(u), np.sin(w * k), np.cos(w * k)])
+    c, *_ = np.linalg.lstsq(X, u, rcond=None)
+    return c, float(np.sqrt(np.mean((X @ c - u) ** 2)))
+
+
+def harmonic_residual(u, period: int) -> float:
+    """Relative RMS residual of the best c0 + A0 sin(2 pi k / period + phi) fit to u.
+
+    The residual over max(A0, |c0|); inf for a record that is not finite, is
+    shorter than one period or has no amplitude (a constant). About 0 for a single harmonic
+    of that period, of order 1 for a broadband record.
+    """
+    u = np.asarray(u, dtype=float).reshape(-1)
+    N0 = int(period)
+    if u.size < max(N0, 3) or not np.all(np.isfinite(u)):
+        return float("inf")
+    c, resid = _harmonic_lstsq(u, N0)
+    amp = float(np.hypot(c[1], c[2]))
+    if not amp > 1e-9 * abs(c[0]) or amp == 0:        # a constant (up to rounding)
+        return float("inf")
+    return resid / max(amp, abs(c[0]))
 
 
 def steady_start(n: int, period: int, tail_periods, owner: str) -> int:

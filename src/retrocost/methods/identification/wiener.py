@@ -21,6 +21,7 @@ chapter III (seed, chapter outline; Figs. 7.2-7.12):
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import control as ct
@@ -29,7 +30,7 @@ import numpy as np
 from ..._validation import check_int, fail
 from ...plotting import new_figure
 from .hammerstein import _descending, _period, _record
-from .harmonic import Harmonic, fit_harmonic, steady_start
+from .harmonic import Harmonic, fit_harmonic, harmonic_residual, steady_start
 from .linear_block import LinearBlockRCO, LinearBlockResult, cancel_pole_zero
 from .static_map import StaticMap
 from .symmetry import SymmetryResult, symmetry_search
@@ -83,8 +84,7 @@ class WienerResult:
     >>> rng = np.random.default_rng(0)
     >>> u = 2.0 * rng.standard_normal(3000)
     >>> uh = 5.0 * np.sin(2 * np.pi * np.arange(1000) / 100)        # the harmonic record
-    >>> res = rc.identify_wiener(u_harmonic=uh, y_harmonic=S.simulate(uh), u=u,
-    ...                          y=S.simulate(u), period=100)
+    >>> res = rc.identify_wiener(u, S.simulate(u), uh, S.simulate(uh), period=100)
     >>> uv = 2.0 * rng.standard_normal(1000)
     >>> yv = S.simulate(uv)
     >>> bool(np.std(res.predict(uv) - yv) < 0.2 * np.std(yv))
@@ -141,7 +141,7 @@ class WienerResult:
         return fig
 
 
-def identify_wiener(u_harmonic, y_harmonic, u, y, *, period, order: int = 4,
+def identify_wiener(u, y, u_harmonic, y_harmonic, *, period, order: int = 4,
                     m: int | None = None, tail_periods: int | None = None,
                     Rtheta: float = 10.0, lam: float = 0.999, gain="secant",
                     v_box: float | None = 3.0, cancel_tol: float = 1e-2,
@@ -150,12 +150,16 @@ def identify_wiener(u_harmonic, y_harmonic, u, y, *, period, order: int = 4,
 
     Parameters
     ----------
-    u_harmonic, y_harmonic : array_like (nh,)
-        Single-harmonic record u = c0 + A0 sin(2 pi k / N0 + phi) (c0 = 0 is
-        assumed by the scaling argument), from rest.
     u, y : array_like (n,)
         Persistent-input record for the linear part. Keep L(u) mostly inside
         the range the harmonic explored (What is extrapolated linearly outside).
+    u_harmonic, y_harmonic : array_like (nh,)
+        Single-harmonic record u = c0 + A0 sin(2 pi k / N0 + phi) (c0 = 0 is
+        assumed by the scaling argument), from rest. The measured record comes
+        first, as in `identify_hammerstein`; a positional call in the old order
+        ``identify_wiener(u_harmonic, y_harmonic, u, y)`` (recognised: the first
+        input is a single harmonic of `period`, the third is not) still works
+        and issues a `DeprecationWarning`.
     period : int
         N0 in samples (a multiple of 4).
     order : int
@@ -196,6 +200,7 @@ def identify_wiener(u_harmonic, y_harmonic, u, y, *, period, order: int = 4,
     N0 = _period(owner, period)
     order = check_int(owner, "order", order, minimum=1)
     m = N0 // 4 + 1 if m is None else check_int(owner, "m", m, minimum=2)
+    u, y, u_harmonic, y_harmonic = _record_order(N0, u, y, u_harmonic, y_harmonic)
     uh = _record(owner, "u_harmonic", u_harmonic)
     yh = _record(owner, "y_harmonic", y_harmonic, uh.size)
     u1 = _record(owner, "u", u)
@@ -245,3 +250,36 @@ def identify_wiener(u_harmonic, y_harmonic, u, y, *, period, order: int = 4,
     L = ct.tf(*_descending(b, a), dt=True)
     return WienerResult(L, b, a, maps[best], harm, float(cands[best]), np.asarray(cands),
                         np.asarray(zr), sym, start, pairs[best], runs[best], maps, runs)
+
+
+#: A record whose relative residual from one harmonic of the period is below this is
+#: taken for the harmonic record when the argument order is checked (a broadband
+#: record is of order 1; a measured sine, quantized or noisy, far below).
+ORDER_HARMONIC_RTOL = 0.05
+
+
+def _record_order(N0, u, y, u_harmonic, y_harmonic):
+    """The records as (u, y, u_harmonic, y_harmonic), accepting the deprecated old order.
+
+    In retrocost 0.1 the harmonic record came first. A call in that order is
+    recognised by its inputs: `u` is a single harmonic of the period and
+    `u_harmonic` is not.
+    """
+    if (harmonic_residual(_maybe(u), N0) <= ORDER_HARMONIC_RTOL
+            and not harmonic_residual(_maybe(u_harmonic), N0) <= ORDER_HARMONIC_RTOL):
+        warnings.warn(DeprecationWarning(
+            "identify_wiener: the first input record is the single harmonic and the third is "
+            "not: this is the old argument order identify_wiener(u_harmonic, y_harmonic, u, y). "
+            "Call identify_wiener(u, y, u_harmonic, y_harmonic) (measured record first, as "
+            "identify_hammerstein) or pass the records by keyword; the old order will be "
+            "refused in a future version."), stacklevel=3)
+        return u_harmonic, y_harmonic, u, y
+    return u, y, u_harmonic, y_harmonic
+
+
+def _maybe(a):
+    """a as a float vector, or an empty one if it is not numeric (the checks come later)."""
+    try:
+        return np.asarray(a, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        return np.zeros(0)
