@@ -29,8 +29,42 @@ def test_fit_harmonic_reads_amplitude_phase_offset():
     assert (h.offset, h.amplitude, h.phase) == pytest.approx((0.5, 2.0, -0.7), abs=1e-12)
     # the first maximum: 2 pi t / N0 - 0.7 = pi / 2
     assert h.symmetry_point == pytest.approx((np.pi / 2 + 0.7) * N0 / (2 * np.pi))
-    with pytest.raises(ValueError, match="`u_harmonic`"):
-        fit_harmonic(np.sin(2 * np.pi * k / N0) + 0.01 * np.sin(0.9 * k), N0)
+    # a second tone of 10 % is refused, the message saying how far off and the tolerance
+    with pytest.raises(ValueError, match=r"`u_harmonic`.*tolerance 0.02.*relative residual "
+                                         r"of 0.07\d* > 0.02"):
+        fit_harmonic(np.sin(2 * np.pi * k / N0) + 0.1 * np.sin(0.9 * k), N0)
+    with pytest.raises(ValueError, match="relative residual of 0.007"):
+        fit_harmonic(np.sin(2 * np.pi * k / N0) + 0.01 * np.sin(0.9 * k), N0, tol=1e-3)
+
+
+@pytest.mark.parametrize("snr_db", [40.0, 60.0, None])
+def test_measured_sines_are_accepted(snr_db, rng):
+    """A sine through a 16-bit converter (+-10 V), with noise at 40-60 dB SNR, is a harmonic."""
+    k = np.arange(20 * N0)
+    step = 20.0 / 2 ** 16
+    u = A0 * np.sin(2 * np.pi * k / N0 + 0.3)
+    if snr_db is not None:
+        u = u + A0 / np.sqrt(2) * 10 ** (-snr_db / 20) * rng.standard_normal(k.size)
+    u = np.round(u / step) * step
+    h = fit_harmonic(u, N0)
+    assert h.amplitude == pytest.approx(A0, rel=3e-3) and h.phase == pytest.approx(0.3, abs=3e-3)
+
+
+def test_identify_from_measured_harmonic_records(rng):
+    """Quantized input and output, 50 dB output noise: the result matches the clean one."""
+    G = block_mp()
+    S = HammersteinSystem(G, saturation)
+    u = 2.5 * rng.standard_normal(6000)
+    uh = _harmonic(30)
+    yh = S.simulate(uh)
+    step = 20.0 / 2 ** 16
+    q = lambda x: np.round(x / step) * step
+    yh_m = q(yh + np.std(yh) * 10 ** (-50 / 20) * rng.standard_normal(yh.size))
+    clean = rc.identify_hammerstein(u, S.simulate(u), uh, yh, period=N0)
+    measured = rc.identify_hammerstein(u, S.simulate(u), q(uh), yh_m, period=N0)
+    nl_c, _ = nl_rel_error_scaled_output(clean.static_map, saturation, -A0, A0)
+    nl_m, _ = nl_rel_error_scaled_output(measured.static_map, saturation, -A0, A0)
+    assert nl_m < 0.05 and nl_m < nl_c + 0.02
 
 
 def test_fir_numerator_is_the_numerator_in_q_inverse():

@@ -80,6 +80,11 @@ def test_bad_records(rng):
         rc.identify_wiener(u, y, uh, yh, period=30)
     with pytest.raises(ValueError, match="`order`"):
         rc.identify_wiener(u, y, uh, yh, period=N0, order=0)
+    with pytest.raises(ValueError, match="`harmonic_tol`"):
+        rc.identify_wiener(u, y, uh, yh, period=N0, harmonic_tol=-1.0)
+    with pytest.raises(ValueError, match=r"`u_harmonic`.*relative residual of .* > 1e-09"):
+        rc.identify_wiener(u, y, uh + 1e-6 * np.cos(0.3 * np.arange(uh.size)), yh, period=N0,
+                           harmonic_tol=1e-9)
 
 
 def test_old_argument_order_still_works_with_a_deprecation_warning():

@@ -29,12 +29,12 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
-from ..._validation import as_real_array, check_int, fail
+from ..._validation import as_real_array, check_int, check_real, fail
 from ...core.lti import as_discrete_ss
 from ...plotting import log_ylim, moving_rms, new_figure, plot_signals
 from ..control.rcac import RCAC
 from ..corrected_model import CorrectedModel, CorrectedModelResult
-from .harmonic import Harmonic, fit_harmonic, steady_start
+from .harmonic import HARMONIC_RTOL, Harmonic, fit_harmonic, steady_start
 from .linear_block import LinearBlockRCO, LinearBlockResult, cancel_pole_zero
 from .static_map import StaticMap
 from .symmetry import SymmetryResult, symmetry_search
@@ -263,8 +263,8 @@ def identify_hammerstein(u, y, u_harmonic, y_harmonic, *, period, order: int = 4
                          linear=None, m: int | None = None, tail_periods: int | None = None,
                          Rtheta: float = 1.0, lam: float = 1.0, recon_nc: int | None = None,
                          recon_Nf=None, recon_Rtheta: float = 1.0, recon_lam: float = 0.999,
-                         symmetry_tol: float = 0.02, cancel_tol: float = 1e-2
-                         ) -> HammersteinResult:
+                         symmetry_tol: float = 0.02, cancel_tol: float = 1e-2,
+                         harmonic_tol: float = HARMONIC_RTOL) -> HammersteinResult:
     """Identify Lhat and a nonparametric Hhat of a Hammerstein system y = L(H(u)).
 
     Parameters
@@ -292,6 +292,11 @@ def identify_hammerstein(u, y, u_harmonic, y_harmonic, *, period, order: int = 4
         Reconstruction settings (`reconstruct_intermediate`); recon_nc defaults to N0.
     symmetry_tol : float
         Tolerance of `symmetry_search`.
+    harmonic_tol : float
+        How far the harmonic input may be from one sine of `period`: its
+        relative RMS residual (`fit_harmonic`; default 0.02 accepts a sine
+        rounded to a 16-bit converter and noise down to about 37 dB SNR). A
+        record beyond it is refused with its residual and the tolerance.
     cancel_tol : float
         If the step-1 model is unstable, its pole-zero pairs closer than this
         are cancelled (`cancel_pole_zero`: over-parameterized fits leave such
@@ -313,7 +318,8 @@ def identify_hammerstein(u, y, u_harmonic, y_harmonic, *, period, order: int = 4
     m = N0 // 4 + 1 if m is None else check_int(owner, "m", m, minimum=2)
     uh = _record(owner, "u_harmonic", u_harmonic)
     yh = _record(owner, "y_harmonic", y_harmonic, uh.size)
-    harm = fit_harmonic(uh, N0, owner)
+    harm = fit_harmonic(uh, N0, owner,
+                        tol=check_real(owner, "harmonic_tol", harmonic_tol, low=0.0))
     start = steady_start(uh.size, N0, tail_periods, owner)
 
     # step 1: the linear part

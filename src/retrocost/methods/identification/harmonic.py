@@ -21,7 +21,12 @@ from .symmetry import check_period
 __all__ = ["Harmonic", "fit_harmonic", "harmonic_residual", "steady_start", "fit_percent",
            "nl_rel_error_scaled_output", "nl_rel_error_scaled_argument", "frequency_rel_error"]
 
-HARMONIC_RTOL = 1e-6   # a "single harmonic" input must fit c0 + A0 sin(...) to this relative RMS
+#: Default tolerance of a "single harmonic" input: the relative RMS residual of its fit
+#: c0 + A0 sin(...) (residual / max(A0, |c0|)). It accepts measured sines: rounding to a
+#: 16-bit converter step over the range +-A0 leaves ~1e-5, white noise at 40 dB SNR
+#: 0.01 / sqrt(2) = 0.007, at 60 dB 7e-4; it refuses noise at 30 dB SNR (0.022) and any
+#: broadband record (of order 1).
+HARMONIC_RTOL = 0.02
 
 
 @dataclass(frozen=True)
@@ -47,11 +52,14 @@ class Harmonic:
         return float(((np.pi / 2 - self.phase) / self.omega) % self.period)
 
 
-def fit_harmonic(u, period, owner: str = "fit_harmonic") -> Harmonic:
+def fit_harmonic(u, period, owner: str = "fit_harmonic", *,
+                 tol: float = HARMONIC_RTOL) -> Harmonic:
     """Least-squares c0 + A0 sin(Omega0 k + phi) of a single-harmonic record.
 
     Raises `ValueError` naming ``u_harmonic`` if the record is not such a
-    harmonic (relative RMS residual above 1e-6) or has zero amplitude.
+    harmonic (relative RMS residual residual / max(A0, |c0|) above `tol`,
+    default `HARMONIC_RTOL` = 0.02; the message gives both) or has zero
+    amplitude.
     """
     N0 = check_period(owner, period)
     u = np.asarray(u, dtype=float).reshape(-1)
@@ -60,10 +68,13 @@ def fit_harmonic(u, period, owner: str = "fit_harmonic") -> Harmonic:
                    f"shape {u.shape}")
     c, resid = _harmonic_lstsq(u, N0)
     amp = float(np.hypot(c[1], c[2]))
-    if amp == 0 or resid > HARMONIC_RTOL * max(amp, abs(c[0])):
+    rel = resid / max(amp, abs(c[0])) if amp > 0 else float("inf")
+    if not rel <= tol:
         raise fail(owner, "u_harmonic",
-                   f"a single harmonic c0 + A0 sin(2 pi k / {N0} + phi) (relative residual "
-                   f"<= {HARMONIC_RTOL:g})", f"residual {resid:.3g} for amplitude {amp:.3g}")
+                   f"a single harmonic c0 + A0 sin(2 pi k / {N0} + phi) within the tolerance "
+                   f"{tol:g} (relative RMS residual; `harmonic_tol`)",
+                   f"a relative residual of {rel:.3g} > {tol:g} (RMS residual {resid:.3g} for "
+                   f"amplitude {amp:.3g})")
     # A0 sin(wk + phi) = A0 cos(phi) sin(wk) + A0 sin(phi) cos(wk)
     return Harmonic(float(c[0]), amp, float(np.arctan2(c[2], c[1])), N0)
 

@@ -27,10 +27,10 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
-from ..._validation import check_int, fail
+from ..._validation import check_int, check_real, fail
 from ...plotting import new_figure
 from .hammerstein import _descending, _period, _record
-from .harmonic import Harmonic, fit_harmonic, harmonic_residual, steady_start
+from .harmonic import HARMONIC_RTOL, Harmonic, fit_harmonic, harmonic_residual, steady_start
 from .linear_block import LinearBlockRCO, LinearBlockResult, cancel_pole_zero
 from .static_map import StaticMap
 from .symmetry import SymmetryResult, symmetry_search
@@ -67,6 +67,7 @@ class WienerResult:
     linear_run : LinearBlockResult
         Step 2 with the chosen map.
     candidate_maps, candidate_runs : list
+        The map and the RCO run of each candidate shift.
 
     Methods
     -------
@@ -145,7 +146,8 @@ def identify_wiener(u, y, u_harmonic, y_harmonic, *, period, order: int = 4,
                     m: int | None = None, tail_periods: int | None = None,
                     Rtheta: float = 10.0, lam: float = 0.999, gain="secant",
                     v_box: float | None = 3.0, cancel_tol: float = 1e-2,
-                    symmetry_tol: float = 0.02) -> WienerResult:
+                    symmetry_tol: float = 0.02,
+                    harmonic_tol: float = HARMONIC_RTOL) -> WienerResult:
     """Identify a nonparametric What and Lhat of a Wiener system y = W(L(u)).
 
     Parameters
@@ -174,12 +176,19 @@ def identify_wiener(u, y, u_harmonic, y_harmonic, *, period, order: int = 4,
         G_f = gain q^-1 of the RCO step: a slope of What (`StaticMap.gain`;
         default the secant slope) or a number. What must be monotone for a
         fixed G_f; a map without average slope (even W) is refused unless a
-        number is given.
+        number is given (for an even W, y = W(L u) = W(-L u): the sign of L is
+        not identifiable, both signs of G_f give the same residual, and a
+        fixed G_f cannot follow the slope's change of sign).
     v_box : float or None
         The block output is kept within v_box times the map's half range
         around its centre (`LinearBlockRCO` v_limits); None: no box.
     symmetry_tol : float
         Tolerance of `symmetry_search`.
+    harmonic_tol : float
+        How far the harmonic input may be from one sine of `period`: its
+        relative RMS residual (`fit_harmonic`; default 0.02 accepts a sine
+        rounded to a 16-bit converter and noise down to about 37 dB SNR). A
+        record beyond it is refused with its residual and the tolerance.
     cancel_tol : float
         If the RCO model is unstable, its pole-zero pairs closer than this
         are cancelled (`cancel_pole_zero`: over-parameterized fits leave such
@@ -193,8 +202,9 @@ def identify_wiener(u, y, u_harmonic, y_harmonic, *, period, order: int = 4,
     Raises
     ------
     ValueError
-        Bad shapes, NaN, a harmonic record that is not one harmonic of `period`,
-        or a map with no average slope (even W) and no `gain`.
+        Bad shapes, NaN, a harmonic record that is not one harmonic of `period`
+        (within `harmonic_tol`), or a map with no average slope (even W) and
+        no `gain`.
     """
     owner = "identify_wiener"
     N0 = _period(owner, period)
@@ -205,7 +215,8 @@ def identify_wiener(u, y, u_harmonic, y_harmonic, *, period, order: int = 4,
     yh = _record(owner, "y_harmonic", y_harmonic, uh.size)
     u1 = _record(owner, "u", u)
     y1 = _record(owner, "y", y, u1.size)
-    harm = fit_harmonic(uh, N0, owner)
+    harm = fit_harmonic(uh, N0, owner,
+                        tol=check_real(owner, "harmonic_tol", harmonic_tol, low=0.0))
     start = steady_start(uh.size, N0, tail_periods, owner)
 
     # step 1: the nonparametric map from the symmetry of y
