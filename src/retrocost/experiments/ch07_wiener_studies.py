@@ -181,7 +181,7 @@ def wiener_markov_vs_m(ctx: Context) -> Outcome:
     for j, m in enumerate(grid):
         s = spread_metrics(f"markov_rmse_m{m}", E[:, j])
         s.pop(f"markov_rmse_m{m}_nonfinite")
-        metrics.update({k.replace(f"markov_rmse_m{m}_", f"markov_rmse_") + f"_m{m}": v
+        metrics.update({k.replace(f"markov_rmse_m{m}_", "markov_rmse_") + f"_m{m}": v
                         for k, v in s.items()})
     metrics["markov_rmse_median_m6_over_m26"] = (metrics["markov_rmse_median_m6"]
                                                  / metrics["markov_rmse_median_m26"])
