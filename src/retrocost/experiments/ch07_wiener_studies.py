@@ -16,6 +16,7 @@ Plants, maps, records and settings are those of the Wiener experiments of
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.ticker import NullLocator
 
 from ..methods.identification.harmonic import (fit_percent, frequency_rel_error,
                                                nl_rel_error_scaled_argument)
@@ -164,12 +165,12 @@ def _markov_run(item):
             checks=[
                 Check("markov_rmse_median_m26", "<=", 0.02, source=library(
                     "median relative Markov-parameter error at the default m = N0/4 + 1; "
-                    "measured 0.0070 (quick, 3 runs)")),
+                    "measured 0.0063 (100 runs), 0.0070 (quick, 3 runs)")),
                 Check("markov_rmse_nonfinite", "<=", 0, unit="runs", source=library(
                     "no run fails")),
                 Check("markov_rmse_median_m6_over_m26", ">=", 1.0, source=library(
                     "6 map points give a larger error than the default 26; measured ratio "
-                    "1.39 (quick)"))])
+                    "1.58 (100 runs), 1.39 (quick)"))])
 def wiener_markov_vs_m(ctx: Context) -> Outcome:
     runs = int(ctx.option("runs", MC_RUNS[1] if ctx.quick else MC_RUNS[0]))
     grid = M_GRID_QUICK if ctx.quick else M_GRID
@@ -198,6 +199,7 @@ def wiener_markov_vs_m(ctx: Context) -> Outcome:
     ax.set_yscale("log")
     ax.set_xticks(grid)
     ax.set_xticklabels([str(m) for m in grid])
+    ax.xaxis.set_minor_locator(NullLocator())
     ax.set_xlabel("number of map points m")
     ax.set_ylabel(f"relative error of the first {N_MARKOV}\nMarkov parameters of $\\hat L$")
     ax.grid(True, alpha=0.3, which="both")
