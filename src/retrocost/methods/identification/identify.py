@@ -65,7 +65,7 @@ OPTIONS = {
     "nk": "input delay of the linear part (0 or 1); default: chosen on the hold-out",
     "holdout": "fraction of the record held out for the choices (default 0.2)",
     "max_order": "highest linear order tried (default 6)",
-    "recon_samples": "samples of the retrospective-cost reconstruction (default 10000)",
+    "recon_samples": "samples of the retrospective-cost reconstruction (default 100000)",
     "max_nfev": "evaluation budget of the final refinement (default 100)",
     "select_nfev": "evaluation budget of each candidate refinement (default 30)",
     "progress": "True/False: progress bar (default: only on a terminal)",

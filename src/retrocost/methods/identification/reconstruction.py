@@ -29,7 +29,7 @@ __all__ = ["reconstruct_hidden", "Reconstruction", "RECON_SAMPLES", "impulse_len
            "default_delay"]
 
 #: Default number of samples the reconstruction runs over.
-RECON_SAMPLES = 10000
+RECON_SAMPLES = 100_000
 #: Fraction of the impulse-response energy the default target filter covers.
 IMPULSE_ENERGY = 0.999
 #: Longest default target filter.
