@@ -10,13 +10,15 @@ Gillijns-De Moor unbiased minimum-variance filter.
 
 from __future__ import annotations
 
+import warnings
+
 import control as ct
 import numpy as np
 import scipy.signal as sps
 
 from .. import systems
 from ..core.target_filter import TargetFilter
-from ..errors import DivergenceError
+from ..errors import DivergenceError, DivergenceWarning
 from ..systems.chapter2 import CH2_ZEROS
 from ..methods.estimation.baselines import DirectInversion, GillijnsDeMoorFilter
 from ..methods.estimation.fir_inverse import (_seed_matrices, fir_partial_inverse,
@@ -367,11 +369,14 @@ def _adaptive(ctx: Context, G, title: str, *, nf_scan: bool = False) -> Outcome:
         errs, margins = [], []
         for nf in nfs:
             est = InputReconstructor(G, NC, nf=int(nf), Rtheta=RTHETA)
-            with np.errstate(all="ignore"):
+            # short G_f are expected to diverge here: the scan records it as an inf error
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", DivergenceWarning)
                 try:
                     e = est.run(y).recon_rel_error_tail(u)
                 except (ValueError, DivergenceError):     # the loop blew up
                     e = np.inf
+                e = np.inf if not np.isfinite(e) else e
             errs.append(e)
             margins.append(_gf_margin(G, est.Nf_used, INPUT_FREQS).min())
         errs = np.array(errs)
