@@ -24,6 +24,7 @@ import warnings
 
 import numpy as np
 
+from .core._kernels import NUMBA_ENABLED, first_bad_row
 from .errors import DIVERGENCE_BOUND, RUN_GROWTH, DivergenceError, DivergenceWarning
 
 __all__ = ["run_bound", "is_diverged", "first_divergence", "blank_from", "warn_diverged",
@@ -62,7 +63,14 @@ def first_divergence(*arrays, stop: int | None = None,
         a = np.asarray(a)
         if stop is not None:
             a = a[:stop]
+        if a.shape[0] == 0:
+            continue
         rows = a.reshape(a.shape[0], -1)
+        if NUMBA_ENABLED and rows.dtype == np.float64 and rows.shape[1]:
+            i = first_bad_row(rows, float(bound))      # one compiled pass, no temporaries
+            if i >= 0 and (first is None or i < first):
+                first = int(i)
+            continue
         with np.errstate(invalid="ignore"):
             bad = ~(np.abs(rows) <= bound).all(axis=1) if rows.shape[1] else \
                 np.zeros(rows.shape[0], dtype=bool)

@@ -39,7 +39,8 @@ import numpy as np
 
 from ..errors import DIVERGENCE_BOUND
 
-__all__ = ["NUMBA_ENABLED", "jit", "all_finite", "all_bounded", "rls_rows_update",
+__all__ = ["NUMBA_ENABLED", "jit", "all_finite", "all_bounded", "first_bad_row",
+           "rls_rows_update",
            "filter_history", "structured_regressor", "dense_phi", "engine_step_z",
            "engine_step", "engine_update_phi", "signals_status", "closed_loop_run",
            "closed_loop_batch"]
@@ -117,6 +118,20 @@ def all_bounded(x):
         if not abs(v) <= _BOUND:        # False for NaN as well
             return False
     return True
+
+
+@jit
+def first_bad_row(rows, bound):
+    """First row of the 2-D array `rows` with a non-finite entry or one with |entry| > bound.
+
+    -1 if there is none. One pass that stops at the first bad entry (the scan of
+    `retrocost._divergence.first_divergence` over a whole run's records).
+    """
+    for i in range(rows.shape[0]):
+        for j in range(rows.shape[1]):
+            if not abs(rows[i, j]) <= bound:        # False for NaN as well
+                return i
+    return -1
 
 
 # -- exact recursive least squares ---------------------------------------------------
