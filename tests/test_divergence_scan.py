@@ -10,7 +10,7 @@ def _numpy_first(arrays, stop, bound):
     """Independent reference: the first row with a non-finite or too-large entry."""
     first = None
     for a in arrays:
-        a = np.asarray(a, dtype=float)[:stop].reshape(len(a[:stop]), -1)
+        a = np.asarray(a, dtype=float)[:stop]
         bad = [i for i in range(a.shape[0])
                if not (np.all(np.isfinite(a[i])) and np.all(np.abs(a[i]) <= bound))]
         if bad and (first is None or bad[0] < first):
