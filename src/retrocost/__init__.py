@@ -52,6 +52,8 @@ _LAZY = {
     "output_error_fit": ".methods.identification",
     # performance: batched runs (docs/performance.md)
     "simulate_batch": ".batch", "run_batch": ".batch",
+    # python-control interoperation (docs/python-control.md)
+    "as_iosys": ".iosys", "RetrocostIOSystem": ".iosys",
     "BatchSimulationResult": ".batch", "BatchCorrectedModelResult": ".batch",
     # ch. III, VII block-structured identification
     "identify_hammerstein": ".methods.identification",
@@ -88,6 +90,8 @@ __all__ = [
     "ModelRefinement", "ModelRefinementResult", "output_error_fit",
     # performance: batched runs (docs/performance.md)
     "simulate_batch", "run_batch", "BatchSimulationResult", "BatchCorrectedModelResult",
+    # python-control interoperation (docs/python-control.md)
+    "as_iosys", "RetrocostIOSystem",
     # ch. III, VII block-structured identification
     "identify_hammerstein", "identify_wiener", "HammersteinResult", "WienerResult",
     "LinearBlockRCO", "StaticMap", "SymmetrySearch", "symmetry_search", "bai_hammerstein",
