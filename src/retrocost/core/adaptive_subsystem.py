@@ -575,7 +575,13 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
         regressor signal, z(k) when not given; u_applied(k-1) the output
         applied at the previous step, the internal u(k-1) when not given);
         a returned array becomes the numerators of this step's filtering
-        (as `set_Nf`), None keeps them.
+        (as `set_Nf`), None keeps them. While ``target_filter.holding()`` is
+        True the step makes no update (as during `hold`); at the first step
+        after such a hold (``target_filter.restarting()``) the signal
+        histories restart from zero (theta and P as they were); and
+        ``target_filter.excitation()`` (if not None) is added to u(k): a
+        probing signal that becomes part of the output, of the regressor's
+        history and of u_f (e.g. `OnlineTargetFilter`'s start-up dither).
         """
         if self._fast and y is None and u_applied is None:
             if type(z) is _ndarray and z.dtype is _F8 and z.shape == self._zshape:
@@ -602,20 +608,46 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
         status = K.signals_status(z, y, ua)
         if status:
             raise self._not_finite(z, y, ua)
+        held = False
         if self._adaptive:
             N = self.target_filter.observe(z.copy(), y.copy(), ua.copy())
             if N is not None:
                 self.set_Nf(N)
-        if self._spec is not None:
-            status = K.engine_step(self._mem, self._lay, z, y, ua)
-        else:
-            phi = self.regressor.advance(self._u, y, z)
-            self._rebind_children()         # a regressor may have replaced its arrays
-            status = K.engine_update_phi(self._mem, self._lay, z, ua,
-                                         np.ascontiguousarray(phi, dtype=float))
+            held = self.target_filter.holding()
+            if held:                        # no update this step (the kernel reads `hold`)
+                self._views["hold"][...] = np.inf
+            elif self.target_filter.restarting():
+                self._restart_history()
+                ua = self._u                # u(k-1) of a controller just switched on: 0
+        try:
+            if self._spec is not None:
+                status = K.engine_step(self._mem, self._lay, z, y, ua)
+            else:
+                phi = self.regressor.advance(self._u, y, z)
+                self._rebind_children()     # a regressor may have replaced its arrays
+                status = K.engine_update_phi(self._mem, self._lay, z, ua,
+                                             np.ascontiguousarray(phi, dtype=float))
+        finally:
+            if held:
+                self._views["hold"][...] = self.hold
         if status:
             self._status(status, z, y, ua)
+        if self._adaptive:
+            d = self.target_filter.excitation()
+            if d is not None:               # a probing signal: part of the output u(k)
+                self._u += d
         return self._u.copy()
+
+    def _restart_history(self) -> None:
+        """Zero the signal histories (regressor, Phi, u, filter histories); theta, P kept.
+
+        The first step after an adaptive filter's hold: the engine starts as if
+        switched on now (an integrator does not carry what it summed while held).
+        """
+        self.regressor.reset()
+        self._rebind_children()
+        for name in ("Phi", "u", "Phi_hist", "ua_hist"):
+            self._views[name][...] = 0.0
 
     def _status(self, status, z, y, ua) -> None:
         """Turn a kernel status into the warning or the error it stands for."""

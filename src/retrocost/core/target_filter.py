@@ -87,6 +87,10 @@ class AdaptiveTargetFilter(TargetFilter, StateAttributes):
     `AdaptiveSubsystem.set_Nf`); None keeps the current ones. Earlier terms of
     the cumulative cost keep the numerators they were built with.
 
+    More hooks, called by the engine in the same step: `holding` (no
+    update while True), `restarting` (zero the signal histories after a
+    hold) and `excitation` (a signal added to the output).
+
     Subclasses implement `observe` and `reset` and name their state arrays
     (float arrays of fixed shape) in ``_state_names``: the engine places them
     in its packed state (views, updated in place), so `get_state`,
@@ -119,6 +123,31 @@ class AdaptiveTargetFilter(TargetFilter, StateAttributes):
 
     def observe(self, z, y, u_applied):
         """New numerators (nf, lz, lu) for step k from z(k), y(k), u_applied(k-1), or None."""
+        return None
+
+    def holding(self) -> bool:
+        """True: the engine makes no update this step (called right after `observe`).
+
+        For a filter that does not know its numerators yet (e.g. still
+        identifying them); the default never holds.
+        """
+        return False
+
+    def restarting(self) -> bool:
+        """True at the first step after a hold: the engine zeroes its signal histories.
+
+        The regressor (and an integrator in it) then starts from what comes
+        after the hold, as for an engine switched on at that step.
+        """
+        return False
+
+    def excitation(self):
+        """A signal (lu,) the engine adds to its output this step, or None (default).
+
+        Called after the engine computed u(k) = Phi(k) theta(k); the sum is
+        the output u(k) (returned, kept in the regressor's history and in
+        u_f). A probing dither while the filter identifies its numerators.
+        """
         return None
 
     def _state_attr_names(self) -> tuple:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from collections import deque
 
 import numpy as np
@@ -11,6 +12,7 @@ from ..._validation import as_finite_vector, as_weight, check_int, check_lam, ch
 from ...core._kernels import all_finite, rls_rows_update
 from ...core.base import StepSignals, StreamingBase
 from ...core.regressors import DenseRegressor
+from ...core.target_filter import AdaptiveTargetFilter
 
 __all__ = ["TwoStepRCAC"]
 
@@ -34,9 +36,13 @@ class TwoStepRCAC(StepSignals, StreamingBase):
     ----------
     nc : int
         Controller order (see `RCAC` for the regressor).
-    Hbar : array_like, shape (s, lz, lu), (lz, s*lu) for lu given, or scalar
+    Hbar : array_like, shape (s, lz, lu), (lz, s*lu) for lu given, or scalar; or OnlineTargetFilter
         The blocks H_{i_1}, ..., H_{i_s}. The dissertation's H~ = [H3; H2; H1]
         is ``Hbar=[H3, H2, H1], delays=[3, 2, 1]``. A scalar is SISO with s = 1.
+        An `OnlineTargetFilter` (a copy is kept as `identifier`) identifies
+        them while the controller runs (no model needed): its Markov
+        parameters at `delays` (default [1]); during its start-up the fit is
+        held and its dither is added to u, then the histories restart.
     delays : sequence of int, optional
         i_1, ..., i_s (each >= 1, distinct); default ``s, s-1, ..., 1`` (the
         caption order, newest last).
@@ -92,6 +98,14 @@ class TwoStepRCAC(StepSignals, StreamingBase):
         self.k0 = k0
         self.integrator = integrator
 
+        self.identifier = None
+        if isinstance(Hbar, AdaptiveTargetFilter):
+            # blocks identified online (RCAC without a model): placeholders until known
+            self.identifier = copy.deepcopy(Hbar)
+            self.identifier.reset()
+            self._state_children = ("regressor", "identifier")
+            n_blocks = 1 if delays is None else len(np.atleast_1d(delays))
+            Hbar = np.ones((n_blocks, Hbar.lz, Hbar.lu))
         blocks = _as_blocks(owner, Hbar, lu)
         s, lz, lu_ = blocks.shape
         self.lz, self.lu = lz, lu_
@@ -170,6 +184,9 @@ class TwoStepRCAC(StepSignals, StreamingBase):
         z, y, ua = self._read_signals(z, y, u_applied)
         if not (all_finite(z) and all_finite(y) and all_finite(ua)):
             raise self._not_finite(z, y, ua)
+        held = self.identifier is not None and self._observe_identifier(z, y, ua)
+        if self.identifier is not None and self.identifier.restarting():
+            ua = self._restart_history()
         # shift histories: row j holds time k-1-j
         self._Phi_past[1:] = self._Phi_past[:-1]
         self._Phi_past[0] = self.Phi
@@ -202,7 +219,7 @@ class TwoStepRCAC(StepSignals, StreamingBase):
         # Step 2: fit theta so that Phi(k - i_j) theta = uhat_j
         X = np.vstack([self._Phi_past[rows[j]] for j in self._fit_idx])
         t = np.concatenate([self.Uhat[j] for j in self._fit_idx])
-        if self.k >= self.hold:
+        if self.k >= self.hold and not held:
             if self.fit == "rls":
                 rls_rows_update(self.theta, self.P, X, t, self._lam)
             else:
@@ -211,8 +228,34 @@ class TwoStepRCAC(StepSignals, StreamingBase):
         phi = self.regressor.advance(self.u, y, z)
         self.Phi = self.regressor.Phi_of(phi)
         self.u = self.Phi @ self.theta
+        if self.identifier is not None and self.identifier.excitation() is not None:
+            self.u = self.u + self.identifier.excitation()       # start-up dither
         self.k += 1
         return self.u.copy()
+
+    # -- Hbar identified online (Hbar given as an OnlineTargetFilter) ----------
+    def _observe_identifier(self, z, y, ua) -> bool:
+        """Feed the identifier; use its Markov parameters at the delays. True: hold."""
+        ident = self.identifier
+        ident.observe(z.copy(), y.copy(), ua.copy())
+        if ident.holding():
+            return True
+        if ident.confident:
+            H = ident.taps(int(self._delays.max()))
+            self._blocks = np.ascontiguousarray(H[self._delays - 1])
+            self._Hbar = (np.hstack(list(self._blocks)) if self.stack == "controls"
+                          else np.vstack(list(self._blocks)))
+        return False
+
+    def _restart_history(self) -> np.ndarray:
+        """Zero the signal histories when the identified blocks take over (theta, P kept)."""
+        self.regressor.reset()
+        self.Phi = np.zeros_like(self.Phi)
+        self.u = np.zeros(self.lu)
+        self._Phi_past[...] = 0.0
+        self._u_past[...] = 0.0
+        self._z_past[...] = 0.0
+        return self.u
 
     # the fitting window (a deque of (row, target) pairs) in the packed state vector:
     # [count, then maxlen rows of (x (ltheta), t)], zero-padded; empty for fit="rls"
