@@ -167,7 +167,8 @@ class OnlineTargetFilter(AdaptiveTargetFilter):
                            Nf0)
         self._na = self._nb = self.order
         self.npsi = self._na * self.lz + self._nb * self.lu + (1 if self.bias else 0)
-        signs = np.random.default_rng(self.seed).integers(0, 2, size=(self.probe_max, self.lu))
+        signs = np.random.default_rng(self.seed).integers(0, 2,
+                                                          size=(self.probe_max + 1, self.lu))
         self._dither_seq = amp * (2.0 * signs - 1.0)
         self._beta = min(1.0, 4.0 / self.probe_steps)
         super().__init__(start, owner=owner)
@@ -217,7 +218,7 @@ class OnlineTargetFilter(AdaptiveTargetFilter):
         if update and st[1] > 0.0 and st[5] <= self.order:
             # a burst (at most order + 1 samples) far off the model: a command step
             floor = max(st[3], 1e-12 * st[4])
-            if e2 > self.gate ** 2 * floor:
+            if np.sqrt(e2) > self.gate * np.sqrt(floor):
                 update = False
                 st[5] += 1.0
             else:
@@ -231,14 +232,15 @@ class OnlineTargetFilter(AdaptiveTargetFilter):
         self.z_past[1:] = self.z_past[:-1]
         self.z_past[0] = zt
         st[0] += 1.0
-        n = st[0]
-        if st[1] == 0.0:                                        # probing (dither on)
-            sure = n > self.order + 1 and st[3] <= self.confidence ** 2 * st[4]
-            if n >= self.probe_steps and (sure or n >= self.probe_max):
-                st[1], st[6] = 1.0, n
-        if st[1] == 1.0 and n - st[6] >= self.settle_steps:    # settled: switch over
-            st[1] = 2.0
-            st[2] = n - 1.0                                     # this step uses them
+        # phases by the index k of this step: probing (dither) for k < probe_steps and
+        # until confident, then settle_steps quiet samples, then the identified taps
+        k = st[0] - 1.0
+        if st[1] == 0.0:
+            sure = k > self.order and st[3] <= self.confidence ** 2 * st[4]
+            if k >= self.probe_steps and (sure or k >= self.probe_max):
+                st[1], st[6] = 1.0, k                           # first quiet step
+        if st[1] == 1.0 and k - st[6] >= self.settle_steps:
+            st[1], st[2] = 2.0, k                               # this step uses them
         if st[1] < 2.0:
             return None
         return self.numerators()
@@ -268,7 +270,7 @@ class OnlineTargetFilter(AdaptiveTargetFilter):
         """The start-up dither of this step, or None once the probing is over."""
         if self.stats[1] > 0.0:
             return None
-        return self._dither_seq[min(int(self.stats[0]) - 1, self.probe_max - 1)].copy()
+        return self._dither_seq[min(int(self.stats[0]) - 1, self.probe_max)].copy()
 
     # -- the estimate -----------------------------------------------------------------------
     def _psi(self) -> np.ndarray:

@@ -102,7 +102,6 @@ class TwoStepRCAC(StepSignals, StreamingBase):
         if isinstance(Hbar, AdaptiveTargetFilter):
             # blocks identified online (RCAC without a model): placeholders until known
             self.identifier = copy.deepcopy(Hbar)
-            self.identifier.reset()
             self._state_children = ("regressor", "identifier")
             n_blocks = 1 if delays is None else len(np.atleast_1d(delays))
             Hbar = np.ones((n_blocks, Hbar.lz, Hbar.lu))
@@ -175,6 +174,8 @@ class TwoStepRCAC(StepSignals, StreamingBase):
         # _z_past[j] = z(k-j) (performance stacking)
         self._z_past = np.zeros((depth, self.lz))
         self._window_rows = deque(maxlen=self.window * len(self._fit_idx))
+        if self.identifier is not None:
+            self.identifier.reset()
 
     def step(self, z, y=None, u_applied=None) -> np.ndarray:
         """Advance one sample: optimize past controls with z(k), refit theta, return u(k).
