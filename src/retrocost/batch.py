@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._layout import ResultFrame, is_response, response_arrays, time_axis, time_label
 from ._validation import check_int, fail
 from .core import _kernels
 from .core._fastpath import (absent, as_c, engine_kernel_ready, engine_structure,
@@ -38,8 +39,11 @@ _SIGNALS_CM = ("yhat", "z", "v", "xhat", "theta")
 
 
 # -- results ----------------------------------------------------------------
-class _BatchCounts:
-    """Run and sample counts of a batch result (``completed`` (nruns,), ``time`` (nsteps,))."""
+class _BatchCounts(ResultFrame):
+    """Run and sample counts of a batch result (``completed`` (nruns,), ``time`` (nsteps,)).
+
+    ``to_pandas()`` gives a DataFrame indexed by (run, time).
+    """
 
     @property
     def nruns(self) -> int:
@@ -161,7 +165,7 @@ def _plot_batch(t, panels, title, max_runs):
             ax.plot(t, a[i], lw=0.6, alpha=0.5)
         ax.set_ylabel(name)
         ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("k (samples)")
+    axes[-1].set_xlabel(time_label(t))
     if title:
         axes[0].set_title(title)
     return fig
@@ -193,7 +197,12 @@ def _workers(owner, workers, nruns):
 
 
 def _stack_signal(owner, name, value, nsteps, width, nruns):
-    """A signal as (1 or nruns, nsteps, width): 3-D input is per run, else shared."""
+    """A signal as (1 or nruns, nsteps, width): 3-D input is per run, else shared.
+
+    A python-control `TimeResponseData` is a shared signal: its outputs.
+    """
+    if is_response(value):
+        value = response_arrays(owner, name, value)[1]
     arr = np.asarray(value, dtype=float)
     if arr.ndim == 3:
         if nsteps is not None and arr.shape[1] != nsteps or arr.shape[2] != width or (
@@ -536,7 +545,7 @@ def run_batch(estimator, y, w=None, *, nruns=None, workers=None,
     use_kernel = (all(e.kernel_ready() for e in fresh)
                   and len({engine_structure(e.subsystem) for e in fresh}) == 1
                   and len({e._limits is None for e in fresh}) == 1)
-    time = np.arange(nsteps, dtype=float)
+    time = time_axis(nsteps, fresh[0].dt)
 
     def pick(stack, b):
         return stack[b if stack.shape[0] > 1 else 0]

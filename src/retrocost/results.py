@@ -6,13 +6,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._layout import ResultFrame, time_label
 from .plotting import new_figure, plot_signals
 
 __all__ = ["SimulationResult"]
 
 
 @dataclass
-class SimulationResult:
+class SimulationResult(ResultFrame):
     """Closed-loop run of `simulate`.
 
     Arrays are indexed (time, signal), SciPy's order (python-control's
@@ -21,6 +22,7 @@ class SimulationResult:
     Attributes
     ----------
     time : ndarray, shape (nsteps,)
+        In seconds (the plant's dt; samples when it is True).
     r, y, z : ndarray, shape (nsteps, lz)
         Command, plant output and performance z = y - r.
     u : ndarray, shape (nsteps, lu)
@@ -63,7 +65,7 @@ class SimulationResult:
         if self.theta is not None:
             plot_signals(axes[2], t, self.theta, label=r"$\theta$", ylabel=r"$\theta$",
                          legend=False, lw=0.9)
-        axes[-1].set_xlabel("k (samples)" if t.size < 2 or t[1] - t[0] == 1 else "t")
+        axes[-1].set_xlabel(time_label(t))
         if title:
             axes[0].set_title(title)
         return fig

@@ -6,6 +6,7 @@ import numpy as np
 
 from ._validation import fail
 from .core._fastpath import as_c, engine_kernel_ready, engine_stop, run_engine_loop
+from ._layout import is_response, response_arrays
 from .core.lti import as_discrete_ss
 from .errors import DivergenceError
 from .results import SimulationResult
@@ -16,9 +17,13 @@ __all__ = ["simulate", "as_signal"]
 def as_signal(owner: str, name: str, value, nsteps: int | None, width: int) -> np.ndarray:
     """Return a signal as a float array of shape (nsteps, width).
 
-    Accepts shape (nsteps,) when width == 1, or (nsteps, width). With
-    ``nsteps=None`` the length is taken from `value`.
+    Accepts shape (nsteps,) when width == 1, or (nsteps, width), or a
+    python-control `TimeResponseData` (its outputs, transposed from
+    python-control's (signal, time) layout). With ``nsteps=None`` the length
+    is taken from `value`.
     """
+    if is_response(value):
+        value = response_arrays(owner, name, value)[1]
     arr = np.asarray(value, dtype=float)
     if arr.ndim == 1 and width == 1:
         arr = arr[:, None]
@@ -44,9 +49,12 @@ def simulate(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_limits=N
         Discrete-time plant from u to y, strictly proper (D = 0).
     controller : RCAC or any object with ``step(z, ...)`` and ``reset()``
         Reset at the start (unless ``reset=False``); its settings are not changed.
-    r : array_like, shape (nsteps,) or (nsteps, lz)
+    r : array_like, shape (nsteps,) or (nsteps, lz), or TimeResponseData
         Command; its length sets the number of samples. Use zeros for pure
-        disturbance rejection.
+        disturbance rejection. Signals are (time, signal); a python-control
+        `TimeResponseData` (signal, time) gives its outputs, transposed (its
+        ``time`` is not used: row k is sample k). The same holds for `w`
+        and `v`.
     x0 : array_like, shape (nstates,), optional
         Initial state (zero by default).
     w : array_like, shape (nsteps,) or (nsteps, lw), optional
@@ -74,7 +82,9 @@ def simulate(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_limits=N
     res : SimulationResult
         Arrays indexed (time, signal): ``res.z``, ``res.u`` (commanded),
         ``res.u_applied``, ``res.y``, ``res.r``, ``res.x`` and ``res.theta``
-        (when the controller has one). ``res.plot()`` draws z, u and theta.
+        (when the controller has one); ``res.time`` in seconds (samples when
+        the plant's dt is True). ``res.plot()`` draws z, u and theta,
+        ``res.to_pandas()`` gives a DataFrame.
 
     Raises
     ------
@@ -95,8 +105,7 @@ def simulate(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_limits=N
         raise fail(owner, "sys", "strictly proper (D = 0)", ss.D)
     B = ss.B
     n, m, p = ss.nstates, ss.ninputs, ss.noutputs
-    r_arr = np.asarray(r, dtype=float)
-    R = as_signal(owner, "r", r_arr, None, p)
+    R = as_signal(owner, "r", r, None, p)
     nsteps = R.shape[0]
     x = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(-1).copy()
     if x.shape != (n,):

@@ -79,6 +79,11 @@ def as_discrete_ss(sys, owner: str = "retrocost", name: str = "sys") -> Discrete
             ss = ct.ss(sys)
         except ValueError as exc:
             raise fail(owner, name, "a proper system", str(exc)) from None
+        except ct.ControlMIMONotImplemented:
+            raise fail(owner, name, "a system python-control can realize: a MIMO transfer "
+                       "function needs Slycot; pass ct.ss(A, B, C, D) instead (or build it "
+                       "with rc.core.mimo_tf(num, den), which needs no Slycot)",
+                       f"a {sys.noutputs}x{sys.ninputs} TransferFunction") from None
         dt = 1.0 if sys.dt is True else float(sys.dt)
         A, B, C, D = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (ss.A, ss.B, ss.C, ss.D))
         if A.size == 0:  # static gain

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import check_int, fail
+from .._validation import check_int, check_real, fail
 from .lti import as_discrete_ss
 
 __all__ = ["LinearModelCopy", "NonlinearModelCopy", "as_model_copy", "rk4"]
@@ -91,9 +91,12 @@ class NonlinearModelCopy:
     jacobians : callable (x, v, w) -> (A, Bv, C), optional
         Linearization, used for Markov-parameter guesses of G_f; central
         differences are used when not given.
+    dt : float, optional
+        Sample time in seconds (e.g. that of `rk4`); whole-run results then
+        give ``time`` in seconds. None: unknown (time in samples).
     """
 
-    def __init__(self, f, h, *, nx, nv, ny, nw=0, jacobians=None,
+    def __init__(self, f, h, *, nx, nv, ny, nw=0, jacobians=None, dt=None,
                  owner: str = "NonlinearModelCopy"):
         if not callable(f) or not callable(h):
             raise fail(owner, "f", "callables f(x, v, w) and h(x, w)", (f, h))
@@ -102,6 +105,7 @@ class NonlinearModelCopy:
         self.nv = check_int(owner, "nv", nv, minimum=1)
         self.ny = check_int(owner, "ny", ny, minimum=1)
         self.nw = check_int(owner, "nw", nw, minimum=0)
+        self.dt = None if dt is None else check_real(owner, "dt", dt, low=0.0, low_open=True)
 
     def output(self, x, w=None) -> np.ndarray:
         return np.asarray(self.h(x, _w(w, self.nw)), dtype=float).reshape(self.ny)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._layout import time_label
 from ..plotting import new_figure, plot_signals, rms_tail
 
 __all__ = ["ZeroController", "rms_tail", "steps", "control_figure", "control_metrics",
@@ -73,7 +74,7 @@ def control_figure(res, *, title: str, w=None, open_loop=None, logz: bool = Fals
         else:
             plot_signals(axes[3], t, res.r, label="r", ylabel="(d) r")
             plot_signals(axes[3], t, res.y, label="y", style="--")
-    axes[-1].set_xlabel("k (samples)")
+    axes[-1].set_xlabel(time_label(t))
     axes[0].set_title(title)
     return fig
 

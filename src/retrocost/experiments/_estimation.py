@@ -20,6 +20,7 @@ import numpy as np
 from filterpy.kalman import (ExtendedKalmanFilter, KalmanFilter, MerweScaledSigmaPoints,
                              UnscentedKalmanFilter)
 
+from .._layout import time_label
 from ..plotting import new_figure, plot_signals, plot_table, rms_tail
 
 __all__ = ["MISTUNE_Q", "MISTUNE_R", "TAIL", "Scenario", "harmonic", "simulate_truth",
@@ -286,11 +287,12 @@ def input_figure(sc: Scenario, res, window: int):
     plot_signals(axes[0], t, sc.w, label="unknown input", lw=1.0, alpha=0.6)
     plot_signals(axes[0], t, res.v, label="v (ASE)", style="--", lw=0.8, ylabel="input")
     k = np.arange(max(0, n - window), n)
-    plot_signals(axes[1], k, sc.w[k], label="unknown input", lw=1.4, alpha=0.6, legend=False)
-    plot_signals(axes[1], k, res.v[k], label="v (ASE)", style="--", lw=1.0,
+    plot_signals(axes[1], t[k], sc.w[k], label="unknown input", lw=1.4, alpha=0.6,
+                 legend=False)
+    plot_signals(axes[1], t[k], res.v[k], label="v (ASE)", style="--", lw=1.0,
                  ylabel="input (end)", legend=False)
     plot_signals(axes[2], t, res.z, label="z", ylabel=r"$z = \hat y - y$", lw=0.7)
-    axes[2].set_xlabel("k (samples)")
+    axes[2].set_xlabel(time_label(t))
     axes[0].set_title(sc.title + ": input reconstruction")
     return fig
 

@@ -186,7 +186,7 @@ def mr_rlc(ctx: Context) -> Outcome:
     C_ct = C0 / (1 - mr.run(y_ct, w).estimates[-1, 0])
     m["param_rel_error_ct_truth"] = abs(C_ct - C) / C
     fig, axes = new_figure(2, 1, height_per_row=2.0)
-    t_ms = res.time * case.dt * 1e3
+    t_ms = np.arange(res.time.shape[0]) * case.dt * 1e3
     plot_signals(axes[0], t_ms, res.z, label="z", ylabel=r"$z = \hat v_R - v_R$ (V)", lw=0.8)
     axes[1].plot(t_ms, C_hat * 1e6, label=r"$\hat C$ (RCMR)")
     axes[1].axhline(C * 1e6, color="k", ls="--", lw=0.8, label="true C")
@@ -240,7 +240,7 @@ def mr_parameter_estimation(ctx: Context) -> Outcome:
         sweep[Rth] = est
         m[f"param_rel_error_rtheta{Rth:.0e}"] = abs(est[-1] - s_true) / s_true
     fig, axes = new_figure(2, 1, height_per_row=2.0)
-    t = res.time * systems.refinement.SDOF_DT
+    t = np.arange(res.time.shape[0]) * systems.refinement.SDOF_DT
     plot_signals(axes[0], t, res.z, label="z", ylabel=r"$z = \hat x - x$ (m)", lw=0.8)
     axes[1].plot(t, s_hat, label=r"$\hat s = v$ (RCMR)")
     axes[1].axhline(s_true, color="k", ls="--", lw=0.8, label="true s")

@@ -17,6 +17,7 @@ from typing import Callable
 import numpy as np
 
 from .. import systems
+from .._layout import time_label
 from ..core.lti import markov_parameters
 from ..core.online_target_filter import OnlineTargetFilter
 from ..methods.control import RCAC, TwoStepRCAC
@@ -190,7 +191,7 @@ def _comparison_figure(res, known_res, H_true, H_id, case: Case):
     ax_z.semilogy(t, np.linalg.norm(res.z, axis=1) + 1e-300, lw=0.8, alpha=0.8,
                   label="identified online")
     ax_z.set_ylabel("|z|")
-    ax_z.set_xlabel("k (samples)")
+    ax_z.set_xlabel(time_label(t))
     ax_z.legend(fontsize="small")
     ax_z.grid(True, alpha=0.3)
     idx = np.arange(1, H_true.shape[0] + 1)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._layout import ResultFrame, response_records, time_axis, time_label
 from .._validation import as_finite_vector, fail
 from ..core._fastpath import as_c, engine_kernel_ready, engine_stop, run_engine_loop
 from ..core.adaptive_subsystem import AdaptiveSubsystem
@@ -104,6 +105,11 @@ class CorrectedModel(StreamingBase):
     def nx(self) -> int:
         return self._model.nx
 
+    @property
+    def dt(self):
+        """Sample time of the model in seconds (None when it has none)."""
+        return getattr(self._model, "dt", None)
+
     def reset(self) -> None:
         """Model state back to x0, subsystem reset."""
         self.subsystem.reset()
@@ -157,8 +163,12 @@ class CorrectedModel(StreamingBase):
             fast=None) -> "CorrectedModelResult":
         """Step through a whole record; y (nsteps, ny), w (nsteps, nw).
 
-        `regressor_y` (nsteps, subsystem.ly), optional, gives each step's
-        ``regressor_y`` (see `step`).
+        Records are (time, signal). `y` may be a python-control
+        `TimeResponseData` (signal, time): its outputs are the measurement and,
+        when `w` is not given, its inputs the known inputs (see
+        `retrocost._layout.response_records`). `regressor_y` (nsteps,
+        subsystem.ly), optional, gives each step's ``regressor_y`` (see
+        `step`). The result's ``time`` is in seconds when the model has a dt.
 
         With a `LinearModelCopy`, no `regressor_signal` and an `AdaptiveSubsystem`
         with a `DenseRegressor` (e.g. `RCAC`) the record (and `regressor_y`, if
@@ -167,6 +177,7 @@ class CorrectedModel(StreamingBase):
         streaming loop; ``fast=False`` forces the loop, ``fast=True`` requires
         the kernel.
         """
+        y, w = response_records(type(self).__name__, self._model, y, w)
         Y = np.asarray(y, dtype=float).reshape(len(y), -1)
         W = None if w is None else np.asarray(w, dtype=float).reshape(len(w), -1)
         R = (None if regressor_y is None
@@ -190,7 +201,7 @@ class CorrectedModel(StreamingBase):
             return self._run_kernel(Y, W, R)
         n = Y.shape[0]
         out = CorrectedModelResult.empty(n, self._model.ny, self._model.nv, self._model.nx,
-                                         self.subsystem.ltheta)
+                                         self.subsystem.ltheta, dt=self.dt)
         for k in range(n):
             out.xhat[k] = self.xhat
             wk = None if W is None else W[k]
@@ -259,7 +270,7 @@ class CorrectedModel(StreamingBase):
                       regressor_y=None if R is None else R[done])
             raise fail(type(self).__name__, "y", "a record the model copy can follow",
                        f"a non-finite signal at sample {done}")
-        return CorrectedModelResult(np.arange(n, dtype=float), Y.copy(), rec["y"], rec["z"],
+        return CorrectedModelResult(time_axis(n, self.dt), Y.copy(), rec["y"], rec["z"],
                                     rec["u_applied"], rec["x"], rec["theta"])
 
 
@@ -309,12 +320,13 @@ class CorrectedModelView:
 
 
 @dataclass
-class CorrectedModelResult:
+class CorrectedModelResult(ResultFrame):
     """Arrays of a `CorrectedModel.run`, indexed (time, signal).
 
     Attributes
     ----------
     time : ndarray (nsteps,)
+        In seconds when the model has a sample time, else in samples.
     y, yhat, z : ndarray (nsteps, ny)
         Measurement, model output and residual.
     v : ndarray (nsteps, nv)
@@ -333,8 +345,8 @@ class CorrectedModelResult:
     theta: np.ndarray
 
     @classmethod
-    def empty(cls, n, ny, nv, nx, lt):
-        return cls(np.arange(n, dtype=float), np.zeros((n, ny)), np.zeros((n, ny)),
+    def empty(cls, n, ny, nv, nx, lt, dt=None):
+        return cls(time_axis(n, dt), np.zeros((n, ny)), np.zeros((n, ny)),
                    np.zeros((n, ny)), np.zeros((n, nv)), np.zeros((n, nx)), np.zeros((n, lt)))
 
     def plot(self, *, title: str | None = None, v_true=None):
@@ -349,7 +361,7 @@ class CorrectedModelResult:
         plot_signals(axes[2], t, self.v, label="v", ylabel="v", style="--")
         plot_signals(axes[3], t, self.theta, label=r"$\theta$", ylabel=r"$\theta$",
                      legend=False, lw=0.8)
-        axes[-1].set_xlabel("k (samples)")
+        axes[-1].set_xlabel(time_label(t))
         if title:
             axes[0].set_title(title)
         return fig

@@ -172,7 +172,7 @@ def sdof_compliance(*, dt: float = SDOF_DT) -> NonlinearModelCopy:
     sensitivity to s is positive, so G_f = 1 carries its sign.
     """
     dyn = _SdofDynamics(dt)
-    return NonlinearModelCopy(dyn.f, dyn.h, nx=2, nv=1, ny=1, nw=1)
+    return NonlinearModelCopy(dyn.f, dyn.h, nx=2, nv=1, ny=1, nw=1, dt=dt)
 
 
 class _SdofDynamics:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..._layout import time_label
 from ..._validation import as_finite_vector, check_int, fail
 from ...core.base import StreamingBase
 from ...core.model_copy import NonlinearModelCopy, as_model_copy
@@ -176,8 +177,9 @@ class AdaptiveStateEstimator(CorrectedModelView, StreamingBase):
 
         Parameters
         ----------
-        y : array_like (nsteps, ny)
-            Measurements.
+        y : array_like (nsteps, ny), or TimeResponseData
+            Measurements, (time, signal); a python-control `TimeResponseData`
+            gives its outputs (and its inputs as `w`, see `CorrectedModel.run`).
         w : array_like (nsteps, nw), optional
             Known inputs.
         reset : bool
@@ -187,7 +189,8 @@ class AdaptiveStateEstimator(CorrectedModelView, StreamingBase):
         -------
         res : StateEstimateResult
             ``res.xhat[k]`` is the estimate of x(k) (from y up to k-1), ``res.v``
-            the reconstructed input, ``res.z`` the residual.
+            the reconstructed input, ``res.z`` the residual; ``res.time`` in
+            seconds when the model has a sample time.
         """
         r = self.corrected.run(y, w, reset=reset)
         return StateEstimateResult(**{f: getattr(r, f) for f in r.__dataclass_fields__})
@@ -227,7 +230,7 @@ class StateEstimateResult(CorrectedModelResult):
         if v_true is not None:
             plot_signals(axes[nx], t, v_true, label="unknown input", lw=1.0, alpha=0.6)
         plot_signals(axes[nx], t, self.v, label="v", ylabel="input", style="--", lw=0.9)
-        axes[-1].set_xlabel("k (samples)")
+        axes[-1].set_xlabel(time_label(t))
         if title:
             axes[0].set_title(title)
         return fig

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..._layout import ResultFrame, response_records, time_axis, time_label
 from ..._validation import as_finite_vector, check_int, check_real, fail
 from ...core.base import StreamingBase
 from ...core.model_copy import LinearModelCopy, as_model_copy
@@ -218,7 +219,10 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
 
         Parameters
         ----------
-        y : array_like, shape (nsteps,) or (nsteps, ny)
+        y : array_like, shape (nsteps,) or (nsteps, ny), or TimeResponseData
+            Measurements, (time, signal). A python-control `TimeResponseData`
+            (signal, time) gives its outputs and, when `w` is not given and
+            the model has known inputs, its inputs (see `CorrectedModel.run`).
         w : array_like, shape (nsteps, nw), optional
         reset : bool
             Reset first (default True).
@@ -234,9 +238,11 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
         -------
         res : InputReconstructionResult
             ``res.u_hat[k]`` estimates u(k - delay); ``res.xhat[k]`` is the model
-            state before step k, an estimate of x(k - delay).
+            state before step k, an estimate of x(k - delay); ``res.time`` in
+            seconds when the model has a sample time.
         """
         owner = type(self).__name__
+        y, w = response_records(owner, self._model, y, w)
         Y = _as_record(owner, "y", y, self.ny)
         W = None if w is None else _as_record(owner, "w", w, self.nw)
         if W is not None and W.shape[0] != Y.shape[0]:
@@ -253,7 +259,8 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
             return self._run_kernel(Y, W)
         n = Y.shape[0]
         res = InputReconstructionResult.empty(n, self.ny, self.nu, self.nx,
-                                              self.subsystem.ltheta, self._delay)
+                                              self.subsystem.ltheta, self._delay,
+                                              dt=self.corrected.dt)
         for k in range(n):
             res.xhat[k] = self.xhat
             res.u_hat[k] = self.step(Y[k], None if W is None else W[k])
@@ -284,7 +291,7 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
             if done:
                 self.u_hat = self.corrected.v.copy()
             self.k += done
-        return InputReconstructionResult(np.arange(n, dtype=float), Y.copy(), cm.v, l, cm.z,
+        return InputReconstructionResult(cm.time, Y.copy(), cm.v, l, cm.z,
                                          cm.yhat, cm.xhat, cm.theta)
 
 
@@ -330,7 +337,7 @@ def _as_record(owner, name, value, width) -> np.ndarray:
 
 
 @dataclass
-class InputReconstructionResult:
+class InputReconstructionResult(ResultFrame):
     """A whole record of input estimates, arrays indexed (time, signal).
 
     Shared by `InputReconstructor.run` and the baselines (`DirectInversion`,
@@ -339,6 +346,7 @@ class InputReconstructionResult:
     Attributes
     ----------
     time : ndarray (nsteps,)
+        In seconds when the model has a sample time, else in samples.
     y : ndarray (nsteps, ny)
         Measurement.
     u_hat : ndarray (nsteps, nu)
@@ -361,8 +369,8 @@ class InputReconstructionResult:
     theta: np.ndarray | None = None
 
     @classmethod
-    def empty(cls, n, ny, nu, nx, ltheta, delay):
-        return cls(np.arange(n, dtype=float), np.zeros((n, ny)), np.zeros((n, nu)), delay,
+    def empty(cls, n, ny, nu, nx, ltheta, delay, dt=None):
+        return cls(time_axis(n, dt), np.zeros((n, ny)), np.zeros((n, nu)), delay,
                    np.zeros((n, ny)), np.zeros((n, ny)), np.zeros((n, nx)),
                    np.zeros((n, ltheta)))
 
@@ -409,10 +417,10 @@ class InputReconstructionResult:
             axes[row].semilogy(t, np.maximum(np.abs(self.z), _LOG_FLOOR), lw=0.8)
             axes[row].set_ylabel("|z(k)|")
             axes[row].grid(True, alpha=0.3)
-        axes[-1].set_xlabel("k (samples)")
+        axes[-1].set_xlabel(time_label(t))
         if window is not None:
             k1, k2 = (int(v) for v in window)
-            axes[0].set_xlim(k1, k2 - 1)
+            axes[0].set_xlim(t[k1], t[k2 - 1])
             shown = [self.u_hat[k1:k2]] + ([U[max(k1 - d, 0): max(k2 - d, 0)]]
                                            if u is not None else [])
             with np.errstate(invalid="ignore"):

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from ..._layout import response_records, time_label
 from ..._validation import as_weight, check_int, check_lam, fail
 from ...core._kernels import rls_rows_update
 from ...core.adaptive_subsystem import AdaptiveSubsystem
@@ -336,7 +337,12 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         return self.estimates.copy()
 
     def run(self, y, w=None, *, reset: bool = True) -> "ModelRefinementResult":
-        """Step through a record; y (nsteps, ny), w (nsteps, nw)."""
+        """Step through a record; y (nsteps, ny), w (nsteps, nw) (or y a TimeResponseData).
+
+        As `CorrectedModel.run`: (time, signal) records, ``time`` in seconds
+        when the model has a sample time.
+        """
+        y, w = response_records(type(self).__name__, self._mc, y, w)
         Y = np.asarray(y, dtype=float).reshape(len(y), -1)
         W = None if w is None else np.asarray(w, dtype=float).reshape(len(w), -1)
         if W is not None and W.shape[0] != Y.shape[0]:
@@ -347,7 +353,7 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         n = Y.shape[0]
         mc = self._mc
         eng = self.loop.subsystem
-        base = CorrectedModelResult.empty(n, mc.ny, mc.nv, mc.nx, eng.ltheta)
+        base = CorrectedModelResult.empty(n, mc.ny, mc.nv, mc.nx, eng.ltheta, dt=self.loop.dt)
         est = np.zeros((n, self.ntheta))
         vrec = np.zeros((n, mc.nv))
         y0h = np.zeros((n, self.y0hat.size))
@@ -489,7 +495,7 @@ class ModelRefinementResult(CorrectedModelResult):
         axes[2].grid(True, alpha=0.3)
         if est.shape[1] <= 8:
             axes[2].legend(loc="best", fontsize="small")
-        axes[-1].set_xlabel("k (samples)")
+        axes[-1].set_xlabel(time_label(t))
         if title:
             axes[0].set_title(title)
         return fig
