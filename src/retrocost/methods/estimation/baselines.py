@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..._layout import time_axis
 from ..._validation import as_finite_vector, as_weight, fail
 from ...core.base import StreamingBase
 from ...core.lti import as_discrete_ss, markov_parameters
@@ -111,7 +112,11 @@ class DirectInversion(StreamingBase):
         return self.u_hat.copy()
 
     def run(self, y, *, reset: bool = True) -> InputReconstructionResult:
-        """Step through a record y (nsteps, ny); ``res.xhat[k]`` is xhat after step k."""
+        """Step through a record y (nsteps, ny) or a TimeResponseData.
+
+        ``res.xhat[k]`` is xhat after step k; ``res.time`` in seconds (the
+        model's dt; samples when it is True).
+        """
         return _run(self, y, reset)
 
 
@@ -241,7 +246,11 @@ class GillijnsDeMoorFilter(StreamingBase):
         self.k += 1
 
     def run(self, y, *, reset: bool = True) -> InputReconstructionResult:
-        """Step through a record y (nsteps, ny); ``res.xhat[k]`` is x(k|k)."""
+        """Step through a record y (nsteps, ny) or a TimeResponseData.
+
+        ``res.xhat[k]`` is x(k|k); ``res.time`` in seconds (the model's dt;
+        samples when it is True).
+        """
         return _run(self, y, reset)
 
 
@@ -250,7 +259,7 @@ def _run(est, y, reset) -> InputReconstructionResult:
     if reset:
         est.reset()
     n = Y.shape[0]
-    res = InputReconstructionResult(np.arange(n, dtype=float), Y.copy(),
+    res = InputReconstructionResult(time_axis(n, as_discrete_ss(est.sys).dt), Y.copy(),
                                     np.zeros((n, est.nu)), est.delay,
                                     xhat=np.zeros((n, est.nx)))
     for k in range(n):

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..._layout import ResultFrame, response_records, time_axis, time_label
+from ..._layout import (ResultFrame, is_response, response_arrays, response_records,
+                        time_axis, time_label)
 from ..._validation import as_finite_vector, check_int, check_real, fail
 from ...core.base import StreamingBase
 from ...core.model_copy import LinearModelCopy, as_model_copy
@@ -326,6 +327,8 @@ def _markov(mc, n, x0):
 
 
 def _as_record(owner, name, value, width) -> np.ndarray:
+    if is_response(value):                   # python-control (signal, time): its outputs
+        value = response_arrays(owner, name, value)[1]
     arr = np.asarray(value, dtype=float)
     if arr.ndim == 1 and width == 1:
         arr = arr[:, None]
