@@ -9,6 +9,8 @@ practice (the runs here agree bit for bit on this machine).
 """
 
 
+import copy
+
 import control as ct
 import numpy as np
 import pytest
@@ -17,6 +19,7 @@ import retrocost as rc
 from retrocost import systems
 from retrocost.core import DenseRegressor, Regressor
 from retrocost.core._fastpath import engine_kernel_ready
+from retrocost.errors import DivergenceWarning
 
 TOL = 1e-12
 
@@ -149,22 +152,20 @@ def test_fused_dense_step_equals_the_generic_engine_path(rng):
     assert_same(fused.P, generic.P)
 
 
-@pytest.mark.filterwarnings("ignore::RuntimeWarning")
-def test_a_diverging_loop_raises_the_streaming_error():
-    """An unstable loop: both paths raise the same DivergenceError at the same step."""
+def test_a_diverging_loop_reports_the_same_sample_on_both_paths():
+    """An unstable loop: both paths stop at the same sample, warn, and agree up to it."""
     G = ct.ss([[1.5]], [[1.0]], [[1.0]], 0, dt=True)
-    errors, ks = [], []
+    res = []
     for fast in (False, None):
         ctl = rc.RCAC(1, [-1.0], Rtheta=1e6)       # wrong sign: the loop diverges
-        with pytest.raises(rc.errors.DivergenceError, match="output u") as exc:
-            rc.simulate(G, ctl, np.ones(5000), fast=fast)
-        errors.append(str(exc.value))
-        ks.append(exc.value.step)
-        assert ctl.k == exc.value.step                # the diverging step is not counted
-        with pytest.raises(rc.errors.DivergenceError, match=f"at step {ks[-1]}"):
-            ctl.step(0.0)                             # and it stays diverged
-    assert errors[0] == errors[1]
-    assert ks[0] == ks[1] and ks[0] < 5000
+        with pytest.warns(DivergenceWarning, match="diverged at sample"):
+            res.append(rc.simulate(G, ctl, np.ones(5000), fast=fast))
+    k = res[0].diverged_at
+    assert k is not None and k == res[1].diverged_at and 0 < k < 5000
+    for r in res:
+        assert np.all(np.isnan(r.u[k:])) and np.all(np.isnan(r.x[k:]))
+        assert np.all(np.isfinite(r.u[:k])) and np.abs(r.x[:k]).max() <= 1e12 * 2
+    assert_same(res[1].u[:k], res[0].u[:k])
 
 
 # -- CorrectedModel.run ------------------------------------------------------
@@ -226,14 +227,15 @@ def test_corrected_model_subclass_with_its_own_step_uses_the_loop(rng):
         est.run(y, fast=True)
 
 
-def test_corrected_model_nan_record_falls_back_and_raises():
+def test_corrected_model_nan_record_is_refused_before_anything_changes():
     G = systems.mp_siso_rd1()
     est = rc.CorrectedModel(G, rc.RCAC(3, [1.0]))
+    est.run(np.ones(5))
     y = np.ones(30)
     y[12] = np.nan
-    with pytest.raises(ValueError, match="finite"):
+    with pytest.raises(ValueError, match="`y` must be finite"):
         est.run(y)
-    assert est.k == 12
+    assert est.k == 5
 
 
 def test_numba_flag_follows_the_environment():
@@ -272,3 +274,38 @@ def test_corrected_model_with_a_regressor_signal_uses_the_loop(rng):
     a = est.run(y)
     b = rc.CorrectedModel(G, rc.RCAC(2, [1.0]), regressor_signal=sig).run(y, fast=False)
     np.testing.assert_array_equal(a.v, b.v)
+
+
+@pytest.mark.parametrize("structure, order, k0",
+                         [("iir", 2, 0), ("fir", 3, 1), ("gain", None, None)])
+def test_model_refinement_loop_in_the_kernel(rng, structure, order, k0):
+    """The subsystem regressor (taps) and the linear regressor signal y0 = C0 x + D0 w."""
+    case = systems.smd_chain_maxwell()
+    mr = rc.ModelRefinement(case.model, 3, structure=structure, order=order, k0=k0, Rtheta=0.1,
+                            lam=0.999, **case.indices)
+    loop = mr.loop
+    assert loop.subsystem._compiled and loop.kernel_ready()
+    n = 300
+    w = rng.standard_normal((n, 1))
+    y = 0.1 * rng.standard_normal((n, 3))
+    a, b = copy.deepcopy(loop), copy.deepcopy(loop)
+    ra, rb = a.run(y, w, fast=False), b.run(y, w, fast=True)
+    for f in ("yhat", "z", "v", "xhat", "theta"):
+        assert_same(getattr(rb, f), getattr(ra, f), f)
+    assert_same_state(b.get_state(), a.get_state())
+
+    # the compiled taps regressor is SubsystemRegressor.advance, bit for bit
+    class PythonTaps(type(loop.subsystem.regressor)):
+        def advance(self, u_prev, y, z):
+            return super().advance(u_prev, y, z)
+
+    reg = loop.subsystem.regressor
+    Nf = loop.subsystem.Nf_current.copy()
+    args = (reg.na, reg.nb, reg.lu, reg.ly, reg.lz, reg.k0)
+    fast = rc.AdaptiveSubsystem(type(reg)(*args), Nf, Rtheta=0.1, Ru=0.01)
+    slow = rc.AdaptiveSubsystem(PythonTaps(*args), Nf, Rtheta=0.1, Ru=0.01)
+    assert fast._compiled and not slow._compiled
+    for _ in range(50):
+        z, y0 = rng.standard_normal(reg.lz), rng.standard_normal(reg.ly)
+        np.testing.assert_array_equal(fast.step(z, y=y0), slow.step(z, y=y0))
+    np.testing.assert_array_equal(fast.state_vector(), slow.state_vector())

@@ -83,12 +83,14 @@ def test_time_response_data_is_accepted_everywhere():
     cm = rc.CorrectedModel(G, rc.RCAC(4, rc.markov_parameters(G, 4)))
     np.testing.assert_array_equal(rc.run_batch(cm, resp).z, rc.run_batch(cm, y).z)
     # simulate: a command given as a response (its outputs, transposed)
-    Gr = ct.ss(G.A, G.B, G.C, 0, dt=DT)
+    Gm = rc.systems.mp_siso()                  # minimum phase: the loop converges
+    Gr = ct.ss(Gm.A, Gm.B, Gm.C, 0, dt=DT)
     ref = ct.forced_response(ct.ss([[0.9]], [[0.1]], [[1.0]], 0, dt=DT), T=resp.time,
                              U=np.ones(resp.time.size))
     ctl = rc.RCAC(2, rc.markov_parameters(Gr, 2))
-    np.testing.assert_array_equal(rc.simulate(Gr, ctl, ref).z,
-                                  rc.simulate(Gr, ctl, ref.outputs[:, None]).z)
+    a, b = rc.simulate(Gr, ctl, ref), rc.simulate(Gr, ctl, ref.outputs[:, None])
+    assert a.diverged_at is None and np.all(np.isfinite(a.z))
+    np.testing.assert_array_equal(a.z, b.z)
 
 
 def test_time_response_data_supplies_the_known_inputs():

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._layout import ResultFrame, time_label
-from .plotting import new_figure, plot_signals
+from .plotting import legend_outside, new_figure, plot_signals, plot_theta
 
 __all__ = ["SimulationResult"]
 
@@ -33,6 +33,28 @@ class SimulationResult(ResultFrame):
         Plant state at each sample (before the update).
     theta : ndarray, shape (nsteps, ltheta) or None
         Controller parameters after each step.
+    diverged_at : int or None
+        First sample at which the plant state, a signal or theta became
+        non-finite or exceeded `retrocost.errors.DIVERGENCE_BOUND` (None if the
+        run did not diverge). Rows from that sample on are NaN.
+
+    Methods
+    -------
+    plot(title=None, logz=False)
+        Figure of z (|z| on a log scale with `logz`), u (and the applied u under
+        saturation) and theta.
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct, retrocost as rc
+    >>> G = ct.ss([[0.3, 0.2], [0.1, 0.6]], [[0], [1]], [[1, 0]], 0, dt=1)
+    >>> ctl = rc.RCAC(4, rc.markov_parameters(G, 2), integrator=True)
+    >>> res = rc.simulate(G, ctl, r=np.ones(300))
+    >>> res.z.shape, res.u.shape, res.nsteps
+    ((300, 1), (300, 1), 300)
+    >>> bool(abs(res.z[-50:]).max() < 1e-8)
+    True
+    >>> fig = res.plot(title="step command")
     """
 
     time: np.ndarray
@@ -43,6 +65,7 @@ class SimulationResult(ResultFrame):
     u_applied: np.ndarray
     x: np.ndarray
     theta: np.ndarray | None = None
+    diverged_at: int | None = None
 
     @property
     def nsteps(self) -> int:
@@ -63,8 +86,9 @@ class SimulationResult(ResultFrame):
         if not np.array_equal(self.u, self.u_applied):
             plot_signals(axes[1], t, self.u_applied, label="u applied", style="--")
         if self.theta is not None:
-            plot_signals(axes[2], t, self.theta, label=r"$\theta$", ylabel=r"$\theta$",
-                         legend=False, lw=0.9)
+            plot_theta(axes[2], t, self.theta)
+            for ax in axes[:2]:                # the same width as the theta panel
+                legend_outside(ax, fontsize="x-small")
         axes[-1].set_xlabel(time_label(t))
         if title:
             axes[0].set_title(title)

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field, replace
 import control as ct
 import numpy as np
 
-from .._validation import check_real, fail
+from .._validation import as_finite_vector, check_real, fail
 from ..core.base import StreamingBase
 from ..plotting import new_figure
 from . import _missile_kernels as K
@@ -386,13 +386,8 @@ class ThreeLoopAutopilot(StreamingBase):
 
     def step(self, a_c: float, a_n: float, q: float) -> float:
         """Fin command for command a_c, measured a_n (m/s^2) and q (rad/s)."""
-        vals = []
-        for name, v in (("a_c", a_c), ("a_n", a_n), ("q", q)):
-            a = np.asarray(v, dtype=float)
-            if a.size != 1 or not np.isfinite(a).all():
-                raise fail("ThreeLoopAutopilot", name, "a finite real number", v)
-            vals.append(float(a.reshape(-1)[0]))
-        a_c, a_n, q = vals
+        a_c, a_n, q = (float(as_finite_vector("ThreeLoopAutopilot", name, v, 1)[0])
+                       for name, v in (("a_c", a_c), ("a_n", a_n), ("q", q)))
         dc = self.KR * (self.wI * self.xi - q)
         self.xi += self.dt * (self.KA * (self.KDC * a_c - a_n) - q)
         return float(dc)
@@ -607,6 +602,21 @@ class EngagementResult:
         Time of closest approach, s.
     intercepted : bool
         False if the run hit `t_max` before the range started to grow.
+    label : str
+        Legend name of the run.
+
+    Methods
+    -------
+    plot(axes=None)
+        Trajectories, accelerations and fin commands (`plot_engagements`).
+
+    Examples
+    --------
+    >>> from retrocost.experiments.ch10_missile import (MissileSetup, _example_case,
+    ...                                                 engage)
+    >>> res = engage(MissileSetup(), _example_case(), "nominal", "autopilot", q_noise_deg=0)
+    >>> res.intercepted, bool(res.miss < 1.0)
+    (True, True)
     """
 
     time: np.ndarray
@@ -638,7 +648,7 @@ def plot_engagements(results, *, axes=None, title: str | None = None):
     for res in results:
         lab = res.label or "missile"
         line, = axes[0].plot(res.x[:, 5] / 1e3, res.x[:, 4] / 1e3,
-                             label=f"{lab} (miss {res.miss:.2f} m)")
+                             label=f"{lab} (miss {res.miss:.3g} m)")
         c = line.get_color()
         axes[1].plot(res.time, res.a_n / G0, color=c, label=f"a_n {lab}")
         axes[1].plot(res.time, res.a_c / G0, ":", color=c, lw=0.9, label=f"a_c {lab}")

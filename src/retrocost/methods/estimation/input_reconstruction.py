@@ -15,15 +15,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..._layout import (ResultFrame, is_response, response_arrays, response_records,
-                        time_axis, time_label)
-from ..._validation import as_finite_vector, check_int, check_real, fail
+from ..._divergence import blank_from, run_bound, warn_diverged
+from ..._layout import ResultFrame, is_response, response_arrays, time_axis, time_label
+from ..._validation import (as_finite_vector, as_real_array, check_bool, check_choice,
+                            check_int, check_real, check_size, fail, fail_type)
+from ...errors import DivergenceError
 from ...core.base import StreamingBase
 from ...core.model_copy import LinearModelCopy, as_model_copy
 from ...core.target_filter import as_target_filter
-from ...plotting import new_figure, plot_signals
+from ...plotting import log_ylim, moving_rms, plot_signals
 from ..control.rcac import RCAC
-from ..corrected_model import CorrectedModel, CorrectedModelView
+from ...simulate import as_signal, check_fast
+from ..corrected_model import CorrectedModel, CorrectedModelView, read_records
 
 __all__ = ["InputReconstructor", "InputReconstructionResult", "recon_rel_error_tail",
            "relative_degree"]
@@ -137,9 +140,9 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
         self._model = mc
         check_int(owner, "nc", self.nc, minimum=1)
         self._delay = check_int(owner, "delay", self.delay, minimum=0)
-        if self.regress_on not in _REGRESSORS:
-            raise fail(owner, "regress_on", '"z" (seed eq. 2.17) or "y" (measurement preview)',
-                       self.regress_on)
+        check_size(owner, "delay", 8.0 * self._delay * (mc.ny + mc.nw), self.delay,
+                   what=f"the delay line of {self._delay} samples")
+        check_choice(owner, "regress_on", self.regress_on, _REGRESSORS)
         x0 = None if self.x0 is None else as_finite_vector(owner, "x0", self.x0, mc.nx)
         if self.Nf is not None:
             if self.nf is not None:
@@ -154,12 +157,16 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
                 nf = relative_degree(mc, x0=x0, owner=owner)
             else:
                 nf = check_int(owner, "nf", self.nf, minimum=1)
+                check_size(owner, "nf", 8.0 * nf * (mc.ny * mc.nv + mc.nx), self.nf,
+                           what=f"{nf} Markov parameters")
             Nf = _markov(mc, nf, x0)
             if not np.any(Nf):
                 raise fail(owner, "nf", "large enough to reach a nonzero Markov parameter",
                            self.nf)
         self.Nf_used = np.array(Nf, dtype=float)
         self._k0 = 1 if self.regress_on == "z" else 0
+        from ..control.rcac import check_rcac_size
+        check_rcac_size(owner, self.nc, mc.nv, mc.ny, mc.ny, False, self.Nf_used.shape[0])
         subsystem = RCAC(self.nc, self.Nf_used, ly=mc.ny, k0=self._k0, Rtheta=self.Rtheta,
                          Rz=self.Rz, Ru=self.Ru, lam=self.lam, hold=self.hold,
                          theta0=self.theta0)
@@ -194,9 +201,11 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
         y = as_finite_vector(owner, "y", y, self.ny)
         if self.nw:
             if w is None:
-                raise fail(owner, "w", f"given each step (the model has {self.nw} known inputs)",
+                raise fail_type(owner, "w", f"given each step (the model has {self.nw} known inputs)",
                            None)
             w = as_finite_vector(owner, "w", w, self.nw)
+        elif w is not None and np.size(w):
+            raise fail(owner, "w", "None (the model has no known inputs)", w)
         l = self._delay
         if l:
             y_l, w_l = self._y_hist[l - 1].copy(), (self._w_hist[l - 1].copy() if self.nw
@@ -240,60 +249,78 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
         res : InputReconstructionResult
             ``res.u_hat[k]`` estimates u(k - delay); ``res.xhat[k]`` is the model
             state before step k, an estimate of x(k - delay); ``res.time`` in
-            seconds when the model has a sample time.
+            seconds when the model has a sample time. Records are checked
+            before anything changes; a run that diverges stops there
+            (``res.diverged_at``, NaN rows after it, a `DivergenceWarning`).
         """
         owner = type(self).__name__
-        y, w = response_records(owner, self._model, y, w)
-        Y = _as_record(owner, "y", y, self.ny)
-        W = None if w is None else _as_record(owner, "w", w, self.nw)
-        if W is not None and W.shape[0] != Y.shape[0]:
-            raise fail(owner, "w", f"a record of {Y.shape[0]} samples (as y)", f"shape {W.shape}")
-        if fast is not None and not isinstance(fast, (bool, np.bool_)):
-            raise fail(owner, "fast", "None, True or False", fast)
+        Y, W = read_records(owner, self._model, y, w)
+        reset = check_bool(owner, "reset", reset)
+        check_fast(owner, fast)
         use_kernel = (fast is None or fast) and self._kernel_ready(Y, W)
         if fast and not use_kernel:
             raise fail(owner, "fast", "False or None here (the kernel needs a linear model and "
                        "a compiled engine)", fast)
         if reset:
             self.reset()
+        bound = run_bound(Y, W, self.xhat)
         if use_kernel:
-            return self._run_kernel(Y, W)
+            res = self._run_kernel(Y, W, bound)
+            if res.diverged_at is not None:
+                warn_diverged(owner, res.diverged_at, bound,
+                              "the estimate, the model copy or theta")
+            return res
         n = Y.shape[0]
         res = InputReconstructionResult.empty(n, self.ny, self.nu, self.nx,
                                               self.subsystem.ltheta, self._delay,
                                               dt=self.corrected.dt)
-        for k in range(n):
-            res.xhat[k] = self.xhat
-            res.u_hat[k] = self.step(Y[k], None if W is None else W[k])
-            res.z[k], res.yhat[k], res.theta[k] = self.z, self.yhat, self.theta
         res.y[:] = Y
+        diverged = None
+        for k in range(n):
+            xk = self.xhat.copy()
+            try:
+                res.u_hat[k] = self.step(Y[k], None if W is None else W[k])
+            except DivergenceError:
+                diverged = k
+                break
+            res.xhat[k] = xk
+            res.z[k], res.yhat[k], res.theta[k] = self.z, self.yhat, self.theta
+            if any(not np.all(np.abs(a[k]) <= bound)
+                   for a in (res.u_hat, res.xhat, res.yhat, res.theta)):
+                diverged = k
+                break
+        blank_from(diverged, res.u_hat, res.z, res.yhat, res.xhat, res.theta)
+        res.diverged_at = diverged
+        if diverged is not None:
+            warn_diverged(owner, diverged, bound, "the estimate, the model copy or theta")
         return res
+
 
     def _kernel_ready(self, Y, W) -> bool:
         if type(self).step is not InputReconstructor.step or (self.nw and W is None):
             return False
         return self.corrected.kernel_ready(Y, W, Y if self.regress_on == "y" else None)
 
-    def _run_kernel(self, Y, W) -> "InputReconstructionResult":
+    def _run_kernel(self, Y, W, bound) -> "InputReconstructionResult":
         """`run` in one kernel: y(k - l), w(k - l) as records, y(k) for the regressor."""
         n, l = Y.shape[0], self._delay
         Ye = np.concatenate([self._y_hist[::-1], Y])          # Ye[i] = y(i - l)
         We = None if W is None else np.concatenate([self._w_hist[::-1], W])
         k0 = self.corrected.k
-        try:
-            cm = self.corrected._run_kernel(Ye[:n], None if We is None else We[:n],
-                                            Y if self.regress_on == "y" else None)
-        finally:
-            done = self.corrected.k - k0           # samples completed (all, unless it raised)
-            if l:
-                self._y_hist = np.ascontiguousarray(Ye[done:done + l][::-1])
-                if self.nw:
-                    self._w_hist = np.ascontiguousarray(We[done:done + l][::-1])
-            if done:
-                self.u_hat = self.corrected.v.copy()
-            self.k += done
-        return InputReconstructionResult(cm.time, Y.copy(), cm.v, l, cm.z,
-                                         cm.yhat, cm.xhat, cm.theta)
+        cm = self.corrected._run_kernel(Ye[:n], None if We is None else We[:n], bound,
+                                        Y if self.regress_on == "y" else None)
+        done = self.corrected.k - k0               # samples completed
+        if l:
+            self._y_hist = np.ascontiguousarray(Ye[done:done + l][::-1])
+            if self.nw:
+                self._w_hist = np.ascontiguousarray(We[done:done + l][::-1])
+        if done:
+            self.u_hat = self.corrected.v.copy()
+        self.k += done
+        res = InputReconstructionResult(cm.time, Y.copy(), cm.v, l, cm.z,
+                                        cm.yhat, cm.xhat, cm.theta)
+        res.diverged_at = cm.diverged_at
+        return res
 
 
 def relative_degree(model, *, x0=None, owner: str = "relative_degree") -> int:
@@ -327,16 +354,13 @@ def _markov(mc, n, x0):
 
 
 def _as_record(owner, name, value, width) -> np.ndarray:
-    if is_response(value):                   # python-control (signal, time): its outputs
+    """A record as (nsteps >= 1, width): real, finite, |x| <= DIVERGENCE_BOUND (`as_signal`).
+
+    A python-control `TimeResponseData` (signal, time) gives its outputs.
+    """
+    if is_response(value):
         value = response_arrays(owner, name, value)[1]
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 1 and width == 1:
-        arr = arr[:, None]
-    if arr.ndim != 2 or arr.shape[1] != width:
-        raise fail(owner, name, f"an array of shape (nsteps, {width})", f"shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise fail(owner, name, "finite (no NaN or inf)", arr)
-    return arr
+    return as_signal(owner, name, value, None, width)
 
 
 @dataclass
@@ -360,6 +384,32 @@ class InputReconstructionResult(ResultFrame):
     xhat : ndarray (nsteps, nx) or None
         State estimate held at sample k (see the producing class for its time).
     theta : ndarray (nsteps, ltheta) or None
+    diverged_at : int or None
+        First sample at which the estimate, the state or theta became
+        non-finite or exceeded the run's bound (`retrocost._divergence.run_bound`);
+        None if the run did not diverge. Rows from there on are NaN.
+
+    Methods
+    -------
+    error(u)
+        u_hat(k) - u(k - delay), shape (nsteps - delay, nu).
+    recon_rel_error_tail(u, fraction=0.2)
+        The relative RMS error on the record's tail (`recon_rel_error_tail`).
+    plot(u=None, title=None, window=None, span=100)
+        u and u_hat at the start and the end; the errors on log scales.
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct, retrocost as rc
+    >>> G = ct.ss([[0.5]], [[1.0]], [[1.0]], 0, dt=1)
+    >>> u = np.sin(0.3 * np.arange(600))
+    >>> y = ct.forced_response(G, T=np.arange(600), U=u).outputs
+    >>> res = rc.InputReconstructor(G, 4, nf=2).run(y)
+    >>> res.u_hat.shape, res.delay
+    ((600, 1), 0)
+    >>> bool(res.recon_rel_error_tail(u) < 0.05)
+    True
+    >>> fig = res.plot(u)
     """
 
     time: np.ndarray
@@ -370,6 +420,7 @@ class InputReconstructionResult(ResultFrame):
     yhat: np.ndarray | None = None
     xhat: np.ndarray | None = None
     theta: np.ndarray | None = None
+    diverged_at: int | None = None
 
     @classmethod
     def empty(cls, n, ny, nu, nx, ltheta, delay, dt=None):
@@ -390,50 +441,97 @@ class InputReconstructionResult(ResultFrame):
         """`recon_rel_error_tail` of this record against the true input `u`."""
         return recon_rel_error_tail(self.u_hat, u, delay=self.delay, fraction=fraction)
 
-    def plot(self, u=None, *, title: str | None = None, window=None):
-        """u_hat against u(k - delay); |u_hat - u| and |z| on a log scale (cf. Figs. 2.3-2.4).
+    def plot(self, u=None, *, title: str | None = None, window=None, span: int = 100):
+        """u_hat against u(k - delay) at the start and the end; |u_hat - u| and |z| (log).
 
-        ``window=(k1, k2)`` shows samples k1 <= k < k2 only (the input panel's
-        vertical range follows the samples shown).
+        The top row shows the first and the last `span` samples side by side (a whole
+        record of a harmonic input is a solid band); below, the errors over the
+        whole run on log scales whose range follows the data (cf. Figs. 2.3-2.4).
+        ``window=(k1, k2)`` instead shows samples k1 <= k < k2 only in the top row.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
         """
+        from matplotlib.figure import Figure
         has_z = self.z is not None
-        rows = 1 + (u is not None) + has_z
-        fig, axes = new_figure(rows, 1, height_per_row=2.0)
-        axes = np.atleast_1d(axes)
+        n_err = (u is not None) + has_z
+        fig = Figure(figsize=(7.0, 2.3 * (1 + n_err)), layout="constrained")
+        grid = fig.add_gridspec(1 + n_err, 2)
         t, d = self.time, self.delay
+        n = t.size
+        U = None
         if u is not None:
             U = _as_record("InputReconstructionResult", "u", u, self.u_hat.shape[1])
-            plot_signals(axes[0], t[d:], U[: len(t) - d], label="u(k - l)" if d else "u(k)",
-                         style="-", alpha=0.6, legend=False)
-        plot_signals(axes[0], t, self.u_hat, label=r"$\hat u(k)$", ylabel="input", style="--",
-                     legend=False)
-        axes[0].legend(fontsize="small", loc="upper right")
-        row = 1
-        if u is not None:
-            with np.errstate(invalid="ignore", over="ignore"):
-                e = np.abs(self.error(U))
-            axes[row].semilogy(t[d:], np.maximum(e, _LOG_FLOOR), lw=0.8)
-            axes[row].set_ylabel(r"$|\hat u(k) - u(k - l)|$" if d else r"$|\hat u - u|$")
-            axes[row].grid(True, alpha=0.3)
-            row += 1
-        if has_z:
-            axes[row].semilogy(t, np.maximum(np.abs(self.z), _LOG_FLOOR), lw=0.8)
-            axes[row].set_ylabel("|z(k)|")
-            axes[row].grid(True, alpha=0.3)
-        axes[-1].set_xlabel(time_label(t))
         if window is not None:
-            k1, k2 = (int(v) for v in window)
-            axes[0].set_xlim(t[k1], t[k2 - 1])
-            shown = [self.u_hat[k1:k2]] + ([U[max(k1 - d, 0): max(k2 - d, 0)]]
-                                           if u is not None else [])
+            spans = [tuple(int(v) for v in window)]
+            tops = [fig.add_subplot(grid[0, :])]
+        else:
+            w = min(span, n)
+            spans = [(0, w), (max(0, n - w), n)] if n > 2 * w else [(0, n)]
+            tops = ([fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1])]
+                    if len(spans) == 2 else [fig.add_subplot(grid[0, :])])
+        for ax, (k1, k2) in zip(tops, spans):
+            sl = slice(k1, k2)
+            if U is not None:
+                k = np.arange(max(k1, d), k2)
+                plot_signals(ax, t[k], U[k - d], label="u(k - l)" if d else "u(k)", lw=1.6,
+                             alpha=0.5, legend=False, color="k")
+            plot_signals(ax, t[sl], self.u_hat[sl], label=r"$\hat u(k)$", style="--", lw=1.0,
+                         legend=False, color="C1")
+            shown = [self.u_hat[sl]] + ([U[max(k1 - d, 0): max(k2 - d, 0)]]
+                                        if U is not None else [])
             with np.errstate(invalid="ignore"):
                 vals = np.concatenate([np.ravel(a) for a in shown])
             vals = vals[np.isfinite(vals)]
-            if vals.size:
-                pad = 0.1 * max(np.ptp(vals), 1e-12)
-                axes[0].set_ylim(vals.min() - pad, vals.max() + pad)
+            if U is not None and vals.size:
+                # the reference's range, so a start-up transient does not flatten the plot
+                ref = np.ravel(U[max(k1 - d, 0): max(k2 - d, 0)])
+                ref = ref[np.isfinite(ref)] if ref.size else vals
+                lo, hi = (ref.min(), ref.max()) if ref.size else (vals.min(), vals.max())
+                pad = 0.25 * max(hi - lo, 1e-12)
+                ax.set_ylim(lo - pad, hi + pad)
+                peak = float(np.abs(vals).max())
+                if peak > hi + pad or -peak < lo - pad:
+                    ax.text(0.02, 0.04, f"peak |u_hat| = {peak:.3g} (off scale)",
+                            transform=ax.transAxes, fontsize="x-small", color="C1")
+            ax.set_xlim(t[k1], t[max(k1, k2 - 1)])
+            ax.set_xlabel(time_label(t))
+        tops[0].set_ylabel("input")
+        tops[0].set_title("start" if len(tops) == 2 else "", fontsize="small")
+        if len(tops) == 2:
+            tops[1].set_title("end", fontsize="small")
+        tops[-1].legend(fontsize="x-small", loc="upper right", ncol=2)
+        row = 1
+        window_rms = max(5, n // 50)
+        if U is not None:
+            ax = fig.add_subplot(grid[row, :])
+            with np.errstate(invalid="ignore", over="ignore"):
+                e = np.abs(self.error(U))
+            ax.semilogy(t[d:], np.maximum(e, _LOG_FLOOR), lw=0.5, color="0.6",
+                        label=r"$|\hat u(k) - u(k - l)|$" if d else r"$|\hat u(k) - u(k)|$")
+            ax.semilogy(t[d:], np.maximum(moving_rms(e, window_rms), _LOG_FLOOR), lw=1.3,
+                        color="C0", label=f"RMS over {window_rms} samples")
+            log_ylim(ax, e, skip=1)
+            ax.set_ylabel("input error")
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize="x-small", loc="upper right")
+            row += 1
+        if has_z:
+            ax = fig.add_subplot(grid[row, :])
+            z = np.abs(self.z)
+            ax.semilogy(t, np.maximum(z.max(axis=1) if z.ndim == 2 else z, _LOG_FLOOR), lw=0.5,
+                        color="0.6", label="|z(k)|")
+            ax.semilogy(t, np.maximum(moving_rms(self.z, window_rms), _LOG_FLOOR), lw=1.3,
+                        color="C0", label=f"RMS over {window_rms} samples")
+            log_ylim(ax, z, skip=1)
+            ax.set_ylabel(r"residual $|z| = |\hat y - y|$")
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize="x-small", loc="upper right")
+        if n_err:
+            fig.axes[-1].set_xlabel(time_label(t))
         if title:
-            axes[0].set_title(title)
+            fig.suptitle(title)
         return fig
 
 
@@ -463,8 +561,8 @@ def recon_rel_error_tail(u_hat, u, *, delay: int = 0, fraction: float = 0.2) -> 
     owner = "recon_rel_error_tail"
     delay = check_int(owner, "delay", delay, minimum=0)
     fraction = check_real(owner, "fraction", fraction, low=0.0, high=1.0, low_open=True)
-    Uh = np.asarray(u_hat, dtype=float)
-    U = np.asarray(u, dtype=float)
+    Uh = as_real_array(owner, "u_hat", u_hat, finite=False)
+    U = as_real_array(owner, "u", u, finite=False)
     Uh = Uh[:, None] if Uh.ndim == 1 else Uh
     U = U[:, None] if U.ndim == 1 else U
     if Uh.shape != U.shape or Uh.ndim != 2:

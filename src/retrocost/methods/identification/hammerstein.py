@@ -29,9 +29,9 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
-from ..._validation import check_int, fail
+from ..._validation import as_real_array, check_int, fail
 from ...core.lti import as_discrete_ss
-from ...plotting import new_figure, plot_signals
+from ...plotting import log_ylim, moving_rms, new_figure, plot_signals
 from ..control.rcac import RCAC
 from ..corrected_model import CorrectedModel, CorrectedModelResult
 from .harmonic import Harmonic, fit_harmonic, steady_start
@@ -157,6 +157,31 @@ class HammersteinResult:
         Step 1 (None when `linear` was given).
     reconstruction : CorrectedModelResult
         Step 2's reconstruction loop.
+
+    Methods
+    -------
+    predict(u)
+        The model's output Lhat(Hhat(u)) from zero state.
+    plot(true_map=None, true_linear=None, title=None)
+        Lhat's frequency response and Hhat against the truth (Figs. 3.7-3.12).
+    plot_reconstruction(v_true=None, title=None, window=300)
+        The reconstruction of v from the harmonic record.
+
+    Examples
+    --------
+    >>> import numpy as np, retrocost as rc
+    >>> from retrocost import systems
+    >>> from retrocost.systems.block_structured import HammersteinSystem
+    >>> S = HammersteinSystem(systems.block_mp(), systems.NONLINEARITIES["saturation"])
+    >>> rng = np.random.default_rng(0)
+    >>> u = 2.5 * rng.standard_normal(3000)
+    >>> uh = 5.0 * np.sin(2 * np.pi * np.arange(2000) / 100)        # the harmonic record
+    >>> res = rc.identify_hammerstein(u=u, y=S.simulate(u), u_harmonic=uh,
+    ...                               y_harmonic=S.simulate(uh), period=100)
+    >>> uv = rng.uniform(-5, 5, 1000)
+    >>> yv = S.simulate(uv)
+    >>> bool(np.std(res.predict(uv) - yv) < 0.2 * np.std(yv))
+    True
     """
 
     linear: ct.TransferFunction
@@ -212,9 +237,15 @@ class HammersteinResult:
         tail = slice(max(0, t.size - window), t.size)
         az = np.abs(r.z[:, 0])
         floor = max(1e-12 * az.max(), 1e-300)
-        axes[0].semilogy(t, np.maximum(az, floor), lw=0.7)
-        axes[0].set_ylabel("|z|")
+        w = max(5, t.size // 50)
+        axes[0].semilogy(t, np.maximum(az, floor), lw=0.5, color="0.65", label="|z|")
+        axes[0].semilogy(t, np.maximum(moving_rms(r.z, w), floor), lw=1.3, color="C0",
+                         label=f"RMS over {w} samples")
+        log_ylim(axes[0], az, skip=1)
+        axes[0].set_ylabel(r"|z| = |$\hat y - y$|")
         axes[0].grid(True, alpha=0.3)
+        axes[0].legend(fontsize="x-small", loc="upper right")
+        axes[0].set_xlabel("k (samples)")
         plot_signals(axes[1], t[tail], r.y[tail], label="y", ylabel="output", lw=0.9)
         plot_signals(axes[1], t[tail], r.yhat[tail], label=r"$\hat y$", style="--", lw=0.9)
         if v_true is not None:
@@ -336,12 +367,7 @@ def _period(owner, period):
 
 
 def _record(owner, name, x, n=None):
-    if x is None:
-        raise fail(owner, name, "an array of shape (nsteps,)", None)
-    try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        raise fail(owner, name, "a real array of shape (nsteps,)", x) from None
+    arr = as_real_array(owner, name, x, finite=False, rule="a real array of shape (nsteps,)")
     if arr.ndim == 2 and 1 in arr.shape:
         arr = arr.reshape(-1)
     if arr.ndim != 1 or arr.size < 2:

@@ -77,7 +77,7 @@ class _Progress:
         self.bar = None
         if enabled:
             from ...report.progress import ProgressBar
-            self.bar = ProgressBar(total, label="identify ")
+            self.bar = ProgressBar(total, label="identify ", enabled=True)
 
     def __call__(self, text):
         if self.bar is not None:
@@ -502,7 +502,7 @@ def _choose(rows, structure):
 
 
 def _identify_nonlinear(structure, u, y, dt, ctx):
-    N, n_fit, progress = ctx["N"], ctx["n_fit"], ctx["progress"]
+    n_fit, progress = ctx["n_fit"], ctx["progress"]
     U = u[:, None]
     skip = _skip(U, y, n_fit)
     scale = float(np.std(y)) or 1.0

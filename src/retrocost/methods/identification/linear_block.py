@@ -31,10 +31,12 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
-from ..._validation import as_finite_vector, check_int, check_real, fail
+from ..._validation import as_finite_vector, check_int, check_real, fail, fail_type
+from ...simulate import as_signal
 from ...core.base import StreamingBase
 from ...core.model_copy import NonlinearModelCopy
-from ...plotting import new_figure, plot_signals, rms_tail
+from ...plotting import (legend_outside, moving_rms, new_figure, plot_signals, plot_theta,
+                         rms_tail)
 from ..control.rcac import RCAC
 from ..corrected_model import CorrectedModel
 
@@ -48,12 +50,12 @@ class DelayedMap:
         self.static_map = static_map
 
     def f(self, x, v, w):
-        return np.asarray(v, dtype=float).reshape(1)
+        return np.array(v, dtype=float).reshape(1)          # a copy: x must not alias v
 
     def h(self, x, w):
         if self.static_map is None:
-            return np.asarray(x, dtype=float).reshape(1)
-        return np.asarray(self.static_map(np.asarray(x, dtype=float)), dtype=float).reshape(1)
+            return np.array(x, dtype=float).reshape(1)      # a copy: yhat must not alias x
+        return np.array(self.static_map(np.asarray(x, dtype=float)), dtype=float).reshape(1)
 
     def model_copy(self) -> NonlinearModelCopy:
         return NonlinearModelCopy(self.f, self.h, nx=1, nv=1, ny=1)
@@ -106,9 +108,11 @@ class LinearBlockRCO(StreamingBase):
         self.lam = lam
         self.v_limits = v_limits
         self._nc = check_int(owner, "nc", nc, minimum=1)
+        from ..control.rcac import check_rcac_size
+        check_rcac_size(owner, self._nc, 1, 1, 1, False)
         if static_map is not None and not callable(static_map):
-            raise fail(owner, "static_map", "a callable map (e.g. a StaticMap) or None",
-                       static_map)
+            raise fail_type(owner, "static_map", "a callable map (e.g. a StaticMap) or None",
+                            static_map)
         if gain is None:
             g = static_map.secant_slope() if hasattr(static_map, "secant_slope") else 1.0
         else:
@@ -164,16 +168,12 @@ class LinearBlockRCO(StreamingBase):
     def run(self, u, y, *, reset: bool = True) -> "LinearBlockResult":
         """Whole records u, y (nsteps,); returns a `LinearBlockResult`."""
         owner = type(self).__name__
-        u = np.asarray(u, dtype=float).reshape(-1)
-        y = np.asarray(y, dtype=float).reshape(-1)
-        if u.shape != y.shape:
-            raise fail(owner, "y", f"as long as u ({u.size} samples)", f"shape {y.shape}")
-        for name, s in (("u", u), ("y", y)):
-            if not np.all(np.isfinite(s)):
-                raise fail(owner, name, "finite (no NaN or inf)", s)
+        u = as_signal(owner, "u", u, None, 1)[:, 0]
+        y = as_signal(owner, "y", y, u.size, 1)[:, 0]
         res = self.model.run(y[:, None], regressor_y=u[:, None], reset=reset)
         return LinearBlockResult(time=res.time, u=u, y=y, yhat=res.yhat[:, 0], z=res.z[:, 0],
-                                 vhat=res.v[:, 0], theta=res.theta, nc=self._nc)
+                                 vhat=res.v[:, 0], theta=res.theta, nc=self._nc,
+                                 diverged_at=res.diverged_at)
 
     def coefficients(self, theta=None):
         """(b, a) of Lhat in powers of q^-1 (``scipy.signal.lfilter`` form)."""
@@ -237,6 +237,23 @@ class LinearBlockResult:
     theta : ndarray (nsteps, 2 nc)
         Parameters after each step.
     nc : int
+    diverged_at : int or None
+        As `CorrectedModelResult.diverged_at` (rows from there on are NaN).
+
+    Methods
+    -------
+    coefficients(k=-1), transfer_function(k=-1)
+        Lhat after step k, as (b, a) in powers of q^-1 or a `control.TransferFunction`.
+    z_rms_tail(fraction=0.2)
+        RMS of the residual on the record's tail.
+    plot(title=None, window=120)
+        y and yhat at the end, z with its moving RMS, and theta.
+
+    Examples
+    --------
+    `identify_wiener` returns one as ``linear_run`` (see `WienerResult`):
+
+    >>> res.linear_run.transfer_function()                 # doctest: +SKIP
     """
 
     time: np.ndarray
@@ -247,6 +264,7 @@ class LinearBlockResult:
     vhat: np.ndarray
     theta: np.ndarray
     nc: int
+    diverged_at: int | None = None
 
     def coefficients(self, k: int = -1):
         """(b, a) of Lhat after step k (default: the last), powers of q^-1."""
@@ -260,17 +278,37 @@ class LinearBlockResult:
         """RMS of the residual over the last `fraction` of the record."""
         return rms_tail(self.z, fraction)
 
-    def plot(self, *, title: str | None = None, window: int = 300):
-        """(a) y and yhat over the last `window` samples, (b) z, (c) theta (cf. Figs. 7.17, 7.18)."""
-        fig, axes = new_figure(3, 1, height_per_row=1.9, sharex=False)
+    def plot(self, *, title: str | None = None, window: int = 120):
+        """(a) y and yhat over the last `window` samples, (b) z, (c) theta (cf. Figs. 7.17, 7.18).
+
+        z is drawn raw (light) with its moving RMS; theta's largest components are
+        labelled and the rest shown as one band (`retrocost.plotting.plot_theta`).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        fig, axes = new_figure(3, 1, width=7.5, height_per_row=2.0, sharex=False)
         t = self.time
         tail = slice(max(0, t.size - window), t.size)
-        plot_signals(axes[0], t[tail], self.y[tail], label="y", ylabel="output", lw=0.9)
-        plot_signals(axes[0], t[tail], self.yhat[tail], label=r"$\hat y$", style="--", lw=0.9)
-        plot_signals(axes[1], t, self.z, label="z", ylabel="z", lw=0.8)
-        plot_signals(axes[2], t, self.theta, label=r"$\theta$", ylabel=r"$\theta$",
-                     legend=False, lw=0.8)
-        axes[-1].set_xlabel("k (samples)")
+        plot_signals(axes[0], t[tail], self.y[tail], label="y (measured)", ylabel="output",
+                     lw=1.2, legend=False, color="k")
+        plot_signals(axes[0], t[tail], self.yhat[tail], label=r"$\hat y$ (identified model)",
+                     style="--", lw=1.0, legend=False, color="C1")
+        legend_outside(axes[0], fontsize="x-small")
+        axes[0].set_title(f"(a) the last {t[tail].size} samples", fontsize="small")
+        w = max(5, t.size // 50)
+        axes[1].plot(t, np.ravel(self.z) if self.z.ndim == 1 or self.z.shape[1] == 1 else self.z,
+                     lw=0.4, color="0.7", label="z")
+        axes[1].plot(t, moving_rms(self.z, w), lw=1.3, color="C0", label=f"RMS of z over {w}")
+        axes[1].set_ylabel(r"z = $\hat y - y$")
+        axes[1].grid(True, alpha=0.3)
+        legend_outside(axes[1], fontsize="x-small")
+        axes[1].set_title("(b) the residual over the run", fontsize="small")
+        plot_theta(axes[2], t, self.theta)
+        axes[2].set_title(r"(c) the RCO parameters $\theta(k)$", fontsize="small")
+        for ax in axes:
+            ax.set_xlabel("k (samples)")
         if title:
-            axes[0].set_title(title)
+            fig.suptitle(title)
         return fig

@@ -33,16 +33,21 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ..._layout import response_records, time_label
-from ..._validation import as_weight, check_int, check_lam, fail
+from ..._divergence import blank_from, run_bound, warn_diverged
+from ..._layout import time_label
+from ..._validation import (as_finite_vector, as_weight, check_bool, check_choice,
+                            check_indices, check_int, check_lam, check_size, fail, fail_type)
+from ...errors import DivergenceError
+from ...simulate import as_signal, check_limits
 from ...core._kernels import rls_rows_update
 from ...core.adaptive_subsystem import AdaptiveSubsystem
 from ...core.base import StreamingBase
 from ...core.lti import DiscreteSS, as_discrete_ss, markov_parameters
 from ...core.model_copy import LinearModelCopy, NonlinearModelCopy, as_model_copy
 from ...core.regressors import DenseRegressor
-from ...plotting import new_figure, plot_signals
-from ..corrected_model import CorrectedModel, CorrectedModelResult, CorrectedModelView
+from ...plotting import legend_outside, new_figure, plot_signals, time_axis
+from ..corrected_model import (CorrectedModel, CorrectedModelResult, CorrectedModelView,
+                               read_records)
 from .subsystem import (STRUCTURES, SubsystemStructure, close_subsystem_loop,
                         closed_loop_arrays, simulate_ss)
 
@@ -154,6 +159,7 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
 
     _state_attrs = ("theta_fit", "P_fit", "estimates", "v_rec", "y0hat", "k", "_Phi_prev")
     _state_children = ("loop",)
+    _psd_state = ("P_fit",)
     _loop_attr = "loop"
 
     def __init__(self, model, Nf=None, *, structure="iir", order=None, k0=None,
@@ -183,8 +189,7 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         self.theta_limits = theta_limits
         self.v_limits = v_limits
         self.x0 = x0
-        if structure not in STRUCTURES:
-            raise fail(owner, "structure", "'iir', 'fir', 'gain' or 'parameter'", structure)
+        check_choice(owner, "structure", structure, STRUCTURES)
         if structure == "parameter":
             self._setup_parameter(owner)
         else:
@@ -210,6 +215,10 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         self._mc = mc
         self._init_loop(owner, regressor, None)
         self.ntheta = mc.nv
+        # the fit settings are not used by this structure, but must still be valid
+        check_lam(owner, self.fit_lam, "fit_lam")
+        check_int(owner, "fit_hold", self.fit_hold, minimum=0)
+        as_weight(owner, "fit_Rtheta", self.fit_Rtheta, self.ntheta, definite=True)
 
     def _setup_subsystem(self, owner):
         if isinstance(self.model, (LinearModelCopy, NonlinearModelCopy)):
@@ -241,22 +250,12 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         y0map = LinearOutputMap(G.C[y0], G.D[np.ix_(y0, w)])
         self._init_loop(owner, st.regressor(len(yo), owner), y0map)
         self.ntheta = st.ntheta
-        self._fit_lam = check_lam(owner, self.fit_lam)
+        self._fit_lam = check_lam(owner, self.fit_lam, "fit_lam")
         check_int(owner, "fit_hold", self.fit_hold, minimum=0)
         R = as_weight(owner, "fit_Rtheta", self.fit_Rtheta, self.ntheta, definite=True)
         P0 = sla.cho_solve(sla.cho_factor(R), np.eye(self.ntheta))
         self._P_fit0 = 0.5 * (P0 + P0.T)
-        self._limits = None
-        if self.theta_limits is not None:
-            try:
-                lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), (self.ntheta,)).copy()
-                          for b in self.theta_limits)
-            except (TypeError, ValueError):
-                raise fail(owner, "theta_limits", f"a pair (low, high) of scalars or arrays of "
-                           f"length {self.ntheta}", self.theta_limits) from None
-            if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
-                raise fail(owner, "theta_limits", "(low, high) with low <= high", self.theta_limits)
-            self._limits = (lo, hi)
+        self._limits = check_limits(owner, "theta_limits", self.theta_limits, self.ntheta)
 
     def _init_loop(self, owner, regressor, y0map):
         Nf = self._target_filter(owner)
@@ -275,6 +274,8 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
                        "of the known model from v to y)", None)
         if isinstance(Nf, (int, np.integer)) and not isinstance(Nf, bool):
             n = check_int(owner, "Nf", Nf, minimum=1)
+            check_size(owner, "Nf", 8.0 * n * (mc.ny * mc.nv + mc.nx), Nf,
+                       what=f"{n} Markov parameters")
             if isinstance(mc, LinearModelCopy):
                 return markov_parameters((mc.A, mc.Bv, mc.C, np.zeros((mc.ny, mc.nv))), n)
             return mc.markov_parameters(n)
@@ -342,40 +343,49 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         As `CorrectedModel.run`: (time, signal) records, ``time`` in seconds
         when the model has a sample time.
         """
-        y, w = response_records(type(self).__name__, self._mc, y, w)
-        Y = np.asarray(y, dtype=float).reshape(len(y), -1)
-        W = None if w is None else np.asarray(w, dtype=float).reshape(len(w), -1)
-        if W is not None and W.shape[0] != Y.shape[0]:
-            raise fail(type(self).__name__, "w", f"as long as y ({Y.shape[0]} samples)",
-                       f"shape {W.shape}")
+        owner = type(self).__name__
+        mc = self._mc
+        Y, W = read_records(owner, mc, y, w)
+        n = Y.shape[0]
+        reset = check_bool(owner, "reset", reset)
         if reset:
             self.reset()
-        n = Y.shape[0]
-        mc = self._mc
         eng = self.loop.subsystem
+        bound = run_bound(Y, W, self.loop.xhat)
         base = CorrectedModelResult.empty(n, mc.ny, mc.nv, mc.nx, eng.ltheta, dt=self.loop.dt)
         est = np.zeros((n, self.ntheta))
         vrec = np.zeros((n, mc.nv))
         y0h = np.zeros((n, self.y0hat.size))
+        base.y[:] = Y
+        diverged = None
         for k in range(n):
-            base.xhat[k] = self.loop.xhat
-            est[k] = self.step(Y[k], None if W is None else W[k])
+            xk = self.loop.xhat.copy()
+            try:
+                est[k] = self.step(Y[k], None if W is None else W[k])
+            except DivergenceError:
+                diverged = k
+                break
+            base.xhat[k] = xk
             base.v[k] = self.loop.v
-            base.y[k], base.yhat[k], base.z[k] = Y[k], self.loop.yhat, self.loop.z
+            base.yhat[k], base.z[k] = self.loop.yhat, self.loop.z
             base.theta[k] = eng.theta
             vrec[k] = self.v_rec
             y0h[k] = self.y0hat
+            if any(not np.all(np.abs(a[k]) <= bound)
+                   for a in (base.xhat, base.v, base.yhat, base.theta, est)):
+                diverged = k
+                break
+        blank_from(diverged, base.xhat, base.v, base.yhat, base.z, base.theta, est, vrec, y0h)
+        base.diverged_at = diverged
+        if diverged is not None:
+            warn_diverged(owner, diverged, bound, "the model copy, the estimates or theta")
         return ModelRefinementResult(**base.__dict__, estimates=est, v_rec=vrec, y0hat=y0h)
 
     # -- the refined model ----------------------------------------------
     def _theta(self, theta):
         if theta is None:
             return self.estimates.copy()
-        th = np.asarray(theta, dtype=float).reshape(-1)
-        if th.size != self.ntheta or not np.all(np.isfinite(th)):
-            raise fail(type(self).__name__, "theta", f"a finite array of {self.ntheta} parameters",
-                       th)
-        return th
+        return as_finite_vector(type(self).__name__, "theta", theta, self.ntheta)
 
     def _need_linear(self, what):
         if self._structure is None:
@@ -424,17 +434,21 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         -------
         yhat : ndarray (nsteps, ny)
         """
+        owner = type(self).__name__
         th = self._theta(theta)
         mc = self._mc
         if w is None:
             if mc.nw:
-                raise fail(type(self).__name__, "w", f"given (the model has {mc.nw} known inputs)",
-                           None)
-            n = check_int(type(self).__name__, "nsteps", nsteps, minimum=1)
+                raise fail_type(owner, "w", f"given (the model has {mc.nw} known inputs)", None)
+            n = check_int(owner, "nsteps", nsteps, minimum=1)
+            check_size(owner, "nsteps", 8.0 * n * (mc.ny + mc.nx), nsteps,
+                       what=f"{n} samples of output")
             W = np.zeros((n, 0))
         else:
-            W = np.asarray(w, dtype=float).reshape(len(w), -1)
-        x = self.loop._x0.copy() if x0 is None else np.asarray(x0, dtype=float).copy()
+            W = as_signal(owner, "w", w, None, mc.nw)
+            if nsteps is not None and check_int(owner, "nsteps", nsteps, minimum=1) != W.shape[0]:
+                raise fail(owner, "nsteps", f"None or the length of w ({W.shape[0]})", nsteps)
+        x = self.loop._x0.copy() if x0 is None else as_finite_vector(owner, "x0", x0, mc.nx)
         if self._structure is not None:
             A, B, C, D = closed_loop_arrays(self._G, self._structure.realization(th), self._v,
                                             self._w, self._yo, self._y0)
@@ -453,10 +467,7 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
 
 
 def _indices(owner, name, value, n):
-    idx = [int(i) for i in np.atleast_1d(value)]
-    if not idx or len(set(idx)) != len(idx) or min(idx) < 0 or max(idx) >= n:
-        raise fail(owner, name, f"distinct indices within 0..{n - 1}", value)
-    return idx
+    return check_indices(owner, name, value, n)
 
 
 @dataclass
@@ -473,29 +484,70 @@ class ModelRefinementResult(CorrectedModelResult):
         Retrospective reconstruction of the subsystem output one step back.
     y0hat : ndarray (nsteps, ny0)
         Model signal that drove the subsystem (empty for ``structure="parameter"``).
+
+    Methods
+    -------
+    plot(title=None, truth=None, labels=None, dt=None)
+        Residual z, the reconstructed v, and the estimates (with their truth);
+        time in seconds when `dt` is given.
+
+    Examples
+    --------
+    >>> import numpy as np, retrocost as rc
+    >>> from retrocost import systems
+    >>> mc = systems.sdof_compliance()                      # x'' model with compliance s = v
+    >>> w = 1.0 + 0.5 * np.random.default_rng(0).standard_normal((2000, 1))     # force, N
+    >>> mr = rc.ModelRefinement(mc, structure="parameter", Rtheta=1e5, v_limits=(0.05, 5.0))
+    >>> res = mr.run(mr.predict(w, [0.5]), w)               # data of the true s = 0.5 m/N
+    >>> res.estimates.shape
+    (2000, 1)
+    >>> bool(abs(res.estimates[-1, 0] - 0.5) < 1e-3)
+    True
     """
 
     estimates: np.ndarray = None
     v_rec: np.ndarray = None
     y0hat: np.ndarray = None
 
-    def plot(self, *, title: str | None = None, truth=None, labels=None):
-        """Residual z, the reconstructed signal v, and the estimates with their truth."""
-        fig, axes = new_figure(3, 1, height_per_row=2.0)
-        t = self.time
-        plot_signals(axes[0], t, self.z, label="z", ylabel=r"$z = \hat y - y$", lw=0.8)
-        plot_signals(axes[1], t, self.v, label="v", ylabel="v (reconstructed)", lw=0.8)
+    def plot(self, *, title: str | None = None, truth=None, labels=None, dt=None):
+        """Residual z, the reconstructed signal v, and the estimates with their truth.
+
+        Parameters
+        ----------
+        title : str, optional
+        truth : array_like, optional
+            True values of the estimates (dashed lines).
+        labels : list of str, optional
+            Names of the estimates (default theta_1, theta_2, ...).
+        dt : float, optional
+            Sample time in seconds: the time axis is then in seconds.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        fig, axes = new_figure(3, 1, width=7.5, height_per_row=2.0)
+        if dt is None:                      # the result's own time (seconds when known)
+            t, xlabel = self.time, time_label(self.time)
+        else:
+            t, xlabel = time_axis(self.time.size, dt)
+        plot_signals(axes[0], t, self.z, label="z", ylabel=r"$z = \hat y - y$", lw=0.8,
+                     legend=False)
+        plot_signals(axes[1], t, self.v, label="v", ylabel="v (reconstructed)", lw=0.8,
+                     legend=False)
         est = self.estimates
         for i in range(est.shape[1]):
             name = labels[i] if labels is not None else rf"$\hat\theta_{{{i + 1}}}$"
             line, = axes[2].plot(t, est[:, i], lw=1.0, label=name)
             if truth is not None:
-                axes[2].axhline(np.ravel(truth)[i], color=line.get_color(), ls="--", lw=0.8)
-        axes[2].set_ylabel("estimates (-- truth)")
+                axes[2].axhline(np.ravel(truth)[i], color=line.get_color(), ls="--", lw=0.8,
+                                label=f"{name} true")
+        axes[2].set_ylabel("estimates")
         axes[2].grid(True, alpha=0.3)
-        if est.shape[1] <= 8:
-            axes[2].legend(loc="best", fontsize="small")
-        axes[-1].set_xlabel(time_label(t))
+        for ax in axes:
+            if ax.get_legend_handles_labels()[0] and len(ax.get_legend_handles_labels()[0]) <= 16:
+                legend_outside(ax, fontsize="x-small")
+        axes[-1].set_xlabel(xlabel)
         if title:
-            axes[0].set_title(title)
+            axes[0].set_title(title, fontsize="medium")
         return fig
