@@ -23,7 +23,7 @@ __version__ = "0.1.0"
 _LAZY = {
     # engine and helpers
     "AdaptiveSubsystem": ".core", "TargetFilter": ".core", "markov_parameters": ".core",
-    "AdaptiveTargetFilter": ".core",
+    "AdaptiveTargetFilter": ".core", "OnlineTargetFilter": ".core",
     "SimulationResult": ".results", "simulate": ".simulate",
     "CorrectedModel": ".methods.corrected_model",
     "CorrectedModelResult": ".methods.corrected_model",
@@ -72,6 +72,7 @@ _LAZY = {
 __all__ = [
     # engine and helpers
     "core", "systems", "AdaptiveSubsystem", "TargetFilter", "AdaptiveTargetFilter",
+    "OnlineTargetFilter",
     "markov_parameters", "SimulationResult", "simulate", "CorrectedModel",
     "CorrectedModelResult",
     # ch. IX control

@@ -77,8 +77,11 @@ class OnlineTargetFilter(AdaptiveTargetFilter):
         na = nb = order of the ARX model (plant order + disturbance order).
     source : {"markov", "numerator"}
         Where G_f comes from (see above); "numerator" needs nf <= order.
-    bias : bool
-        Include the constant c (a constant command, an offset).
+    offset : {"difference", "bias"}
+        How constant commands and offsets are removed: ``"difference"`` fits
+        the model to the differenced signals Delta z(k), Delta u(k-1) (the
+        constant c drops out; the default), ``"bias"`` keeps the signals and
+        adds the constant c to the regressor.
     lam : float
         Forgetting of the identifier in (0, 1]; below 1 it is bounded: the
         factor used is the smallest one in [lam, 1] keeping trace(P) <= P0
@@ -91,8 +94,19 @@ class OnlineTargetFilter(AdaptiveTargetFilter):
         Minimum start-up window (samples, >= 1).
     probe_max : int, optional
         Longest start-up window (default 4 probe_steps).
+    settle_steps : int, optional
+        Quiet samples (no dither, engine still held) between the probing and
+        the identified numerators taking over (default probe_steps // 4).
     confidence : float
         Threshold on the prediction-error ratio (in (0, 1)).
+    gate : float
+        A burst of at most order + 1 samples whose prediction error exceeds
+        `gate` times its recent RMS (a command step) is not used by the
+        identifier (>= 1).
+    sign : {"markov", "dc"}
+        ``"markov"``: the taps as identified; ``"dc"`` (SISO only): their sign
+        flipped, if needed, so that the first significant tap has the sign of
+        the identified DC gain (the choice of a H~ with the DC gain's sign).
     Nf0 : array_like (nf, lz, lu), optional
         Start-up numerators (a guess); None holds the engine instead.
     seed : int
@@ -101,7 +115,8 @@ class OnlineTargetFilter(AdaptiveTargetFilter):
     Attributes
     ----------
     Theta : ndarray (npsi, lz)
-        The ARX estimate, z(k) = Theta' psi(k) (npsi = na lz + nb lu + bias).
+        The ARX estimate, z(k) = Theta' psi(k) (npsi = na lz + nb lu, + 1 with
+        ``offset="bias"``).
     P_id : ndarray (npsi, npsi)
         Identifier covariance.
     confident : bool

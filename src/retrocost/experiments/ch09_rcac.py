@@ -269,10 +269,15 @@ def rcac2_mimo_1x2(ctx: Context) -> Outcome:
             title="one-step RCAC, SISO minimum phase, steps; no model: G_f identified online",
             source="reconstructed: rcac-siso-mp without a model",
             checks=[Check("z_rms_tail", "<", 0.05, unit="RMS of z", source=library(
-                        "no model given: tail RMS of z below 0.05; measured TBD")),
-                    Check("gf_markov_rel_error", "<=", 1.0, unit="relative Frobenius error",
+                        "no model given: tail RMS of z below 0.05; "
+                        "measured 6.4e-16 full, 1.5e-14 quick")),
+                    Check("gf_markov_rel_error", "<=", 2e-5, unit="relative Frobenius error",
                           source=library("identified Markov parameters against the plant's; "
-                                         "measured TBD"))])
+                                         "measured 7.1e-6 full, 7.1e-6 quick")),
+                    Check("z_rms_tail_rel", "<=", 1e-12,
+                          unit="tail RMS of z / command", source=library(
+                              "command following to rounding, as with the model"
+                              " (measured 3.2e-16 full, 7.5e-15 quick)"))])
 def rcac_siso_mp_idgf(ctx: Context) -> Outcome:
     return _idgf(ctx, CASES["rcac-siso-mp"])
 
@@ -281,10 +286,14 @@ def rcac_siso_mp_idgf(ctx: Context) -> Outcome:
             title="one-step RCAC, SISO NMP, zero carried in G_f; no model: G_f identified online",
             source="reconstructed: rcac-siso-nmp without a model",
             checks=[Check("z_rms_tail", "<", 0.05, unit="RMS of z", source=library(
-                        "no model given: tail RMS of z below 0.05; measured TBD")),
-                    Check("gf_markov_rel_error", "<=", 1.0, unit="relative Frobenius error",
+                        "no model given: tail RMS of z below 0.05; "
+                        "measured 4.0e-4 full, 2.8e-3 quick")),
+                    Check("gf_markov_rel_error", "<=", 7e-5, unit="relative Frobenius error",
                           source=library("identified Markov parameters against the plant's; "
-                                         "measured TBD"))])
+                                         "measured 2.1e-5 full, 2.7e-5 quick")),
+                    Check("z_rms_tail_rel", "<=", 5e-4, target_quick=3.5e-3,
+                          unit="tail RMS of z / command", source=library(
+                              "tail RMS of z over the command; measured 2.0e-4 full, 1.4e-3 quick"))])
 def rcac_siso_nmp_idgf(ctx: Context) -> Outcome:
     return _idgf(ctx, CASES["rcac-siso-nmp"])
 
@@ -293,10 +302,14 @@ def rcac_siso_nmp_idgf(ctx: Context) -> Outcome:
             title="one-step RCAC, 2x2, control weighting and forgetting; no model: G_f identified online",
             source="reconstructed: rcac-mimo without a model",
             checks=[Check("z_rms_tail", "<", 0.05, unit="RMS of z", source=library(
-                        "no model given: tail RMS of z below 0.05; measured TBD")),
-                    Check("gf_markov_rel_error", "<=", 1.0, unit="relative Frobenius error",
+                        "no model given: tail RMS of z below 0.05; "
+                        "measured 2.7e-3 full, 7.0e-5 quick")),
+                    Check("gf_markov_rel_error", "<=", 1.2e-4, unit="relative Frobenius error",
                           source=library("identified Markov parameters against the plant's; "
-                                         "measured TBD"))])
+                                         "measured 4.9e-5 full, 4.8e-5 quick")),
+                    Check("z_rms_tail_rel", "<=", 1.4e-2, target_quick=3.5e-4,
+                          unit="tail RMS of z / command", source=library(
+                              "tail RMS of z over the command; measured 5.5e-3 full, 1.4e-4 quick"))])
 def rcac_mimo_idgf(ctx: Context) -> Outcome:
     return _idgf(ctx, CASES["rcac-mimo"])
 
@@ -305,10 +318,14 @@ def rcac_mimo_idgf(ctx: Context) -> Outcome:
             title="two-step RCAC, SISO MP, H~ = H1, eta0 = 0; no model: G_f identified online",
             source="reconstructed: rcac2-mp without a model",
             checks=[Check("z_rms_tail", "<", 0.05, unit="RMS of z", source=library(
-                        "no model given: tail RMS of z below 0.05; measured TBD")),
-                    Check("gf_markov_rel_error", "<=", 1.0, unit="relative Frobenius error",
+                        "no model given: tail RMS of z below 0.05; "
+                        "measured 2.0e-6 full, 8.1e-6 quick")),
+                    Check("gf_markov_rel_error", "<=", 2e-4, unit="relative Frobenius error",
                           source=library("identified Markov parameters against the plant's; "
-                                         "measured TBD"))])
+                                         "measured 8.2e-5 full, 8.2e-5 quick")),
+                    Check("z_reduction", "<=", 1.3e-4, target_quick=5e-4,
+                          unit="tail RMS of z / open loop", source=library(
+                              "tail RMS of z over the open loop's; measured 5.1e-5 full, 2.1e-4 quick"))])
 def rcac2_mp_idgf(ctx: Context) -> Outcome:
     return _idgf(ctx, CASES["rcac2-mp"])
 
@@ -317,10 +334,14 @@ def rcac2_mp_idgf(ctx: Context) -> Outcome:
             title="two-step RCAC, SISO NMP, H~ = H1 = 1, eta0 = 75; no model: G_f identified online",
             source="reconstructed: rcac2-nmp-eta75 without a model",
             checks=[Check("z_rms_tail", "<", 0.05, unit="RMS of z", source=library(
-                        "no model given: tail RMS of z below 0.05; measured TBD")),
-                    Check("gf_markov_rel_error", "<=", 1.0, unit="relative Frobenius error",
+                        "no model given: tail RMS of z below 0.05; "
+                        "measured 7.2e-8 full, 8.0e-7 quick")),
+                    Check("gf_markov_rel_error", "<=", 8e-5, unit="relative Frobenius error",
                           source=library("identified Markov parameters against the plant's; "
-                                         "measured TBD"))])
+                                         "measured 3.2e-5 full, 3.1e-5 quick")),
+                    Check("z_reduction", "<=", 2e-6, target_quick=2e-5,
+                          unit="tail RMS of z / open loop", source=library(
+                              "tail RMS of z over the open loop's; measured 7.6e-7 full, 8.5e-6 quick"))])
 def rcac2_nmp_eta75_idgf(ctx: Context) -> Outcome:
     return _idgf(ctx, CASES["rcac2-nmp-eta75"])
 
@@ -329,10 +350,14 @@ def rcac2_nmp_eta75_idgf(ctx: Context) -> Outcome:
             title="two-step RCAC, SISO NMP, H~ = -1.3420, eta0 = 75; no model: G_f identified online",
             source="reconstructed: rcac2-nmp-h1342 without a model",
             checks=[Check("z_rms_tail", "<", 0.05, unit="RMS of z", source=library(
-                        "no model given: tail RMS of z below 0.05; measured TBD")),
-                    Check("gf_markov_rel_error", "<=", 1.0, unit="relative Frobenius error",
+                        "no model given: tail RMS of z below 0.05; "
+                        "measured 1.2e-10 full, 1.4e-4 quick")),
+                    Check("gf_markov_rel_error", "<=", 5e-5, unit="relative Frobenius error",
                           source=library("identified Markov parameters against the plant's; "
-                                         "measured TBD"))])
+                                         "measured 1.9e-5 full, 1.8e-5 quick")),
+                    Check("z_reduction", "<=", 3e-9, target_quick=3.5e-3,
+                          unit="tail RMS of z / open loop", source=library(
+                              "tail RMS of z over the open loop's; measured 1.3e-9 full, 1.4e-3 quick"))])
 def rcac2_nmp_h1342_idgf(ctx: Context) -> Outcome:
     return _idgf(ctx, CASES["rcac2-nmp-h1342"])
 
@@ -341,10 +366,14 @@ def rcac2_nmp_h1342_idgf(ctx: Context) -> Outcome:
             title="two-step RCAC, 2x2 NMP, H~ = [H3; H2; H1], eta0 = 75; no model: G_f identified online",
             source="reconstructed: rcac2-mimo-2x2 without a model",
             checks=[Check("z_rms_tail", "<", 0.05, unit="RMS of z", source=library(
-                        "no model given: tail RMS of z below 0.05; measured TBD")),
-                    Check("gf_markov_rel_error", "<=", 1.0, unit="relative Frobenius error",
+                        "no model given: tail RMS of z below 0.05; "
+                        "measured 5.9e-6 full, 2.0e-5 quick")),
+                    Check("gf_markov_rel_error", "<=", 1.5e-3, unit="relative Frobenius error",
                           source=library("identified Markov parameters against the plant's; "
-                                         "measured TBD"))])
+                                         "measured 6.1e-4 full, 6.1e-4 quick")),
+                    Check("z_reduction", "<=", 2.6e-4, target_quick=9e-4,
+                          unit="tail RMS of z / open loop", source=library(
+                              "tail RMS of z over the open loop's; measured 1.1e-4 full, 3.5e-4 quick"))])
 def rcac2_mimo_2x2_idgf(ctx: Context) -> Outcome:
     return _idgf(ctx, CASES["rcac2-mimo-2x2"])
 
@@ -353,9 +382,13 @@ def rcac2_mimo_2x2_idgf(ctx: Context) -> Outcome:
             title="two-step RCAC, 1x2 NMP, H~ = [H2; H1], eta0 = 0; no model: G_f identified online",
             source="reconstructed: rcac2-mimo-1x2 without a model",
             checks=[Check("z_rms_tail", "<", 0.05, unit="RMS of z", source=library(
-                        "no model given: tail RMS of z below 0.05; measured TBD")),
-                    Check("gf_markov_rel_error", "<=", 1.0, unit="relative Frobenius error",
+                        "no model given: tail RMS of z below 0.05; "
+                        "measured 1.6e-6 full, 7.3e-6 quick")),
+                    Check("gf_markov_rel_error", "<=", 3.5e-4, unit="relative Frobenius error",
                           source=library("identified Markov parameters against the plant's; "
-                                         "measured TBD"))])
+                                         "measured 1.4e-4 full, 1.4e-4 quick")),
+                    Check("z_reduction", "<=", 5.5e-5, target_quick=2.6e-4,
+                          unit="tail RMS of z / open loop", source=library(
+                              "tail RMS of z over the open loop's; measured 2.2e-5 full, 1.0e-4 quick"))])
 def rcac2_mimo_1x2_idgf(ctx: Context) -> Outcome:
     return _idgf(ctx, CASES["rcac2-mimo-1x2"])

@@ -16,10 +16,13 @@ from .._layout import time_label
 from ..core.lti import markov_parameters
 from ..iosys import as_iosys
 from ..methods.control import RCAC
-from ..plotting import new_figure, plot_signals, rms_tail
+from ..plotting import log_ylim, new_figure, plot_signals, rms_tail
 from ..simulate import simulate
 from . import Check, Context, Outcome, experiment
 from ._common import steps
+from .checks import library
+
+DOCS_PAGE = "python-control.md"
 
 DT = 0.05                  # s, sample time of the loop (reconstructed)
 LOAD = 0.5                 # step load disturbance at the plant input from mid-run (units of u)
@@ -40,7 +43,15 @@ def build_loop(ctl):
 
 @experiment("rcac-interconnect", chapter="IX",
             title="RCAC in a python-control loop (interconnect, named signals, disturbance)",
-            source="reconstructed: the loop of rcac-siso-mp with a step load at the input")
+            source="reconstructed: the loop of rcac-siso-mp with a step load at the input",
+            checks=[Check("u_max_rel_diff", "<=", 1e-9, unit="relative to max |u|",
+                          source=library("the contract of rc.as_iosys: python-control's "
+                                         "simulation gives rc.simulate's u; measured 7.9e-16")),
+                    Check("z_rms_tail_rel", "<=", 1e-12, target_quick=7e-8,
+                          unit="tail RMS of z / command", source=library(
+                              "the load is rejected exactly (integrator); the tail error is "
+                              "rounding in the full form (measured 2.2e-16), the quick form "
+                              "still settles (2.7e-8)"))])
 def rcac_interconnect(ctx: Context) -> Outcome:
     n = ctx.nsteps(2000, quick=600)
     G = systems.mp_siso()
@@ -62,17 +73,12 @@ def rcac_interconnect(ctx: Context) -> Outcome:
         "u_max": float(np.abs(u_io).max()),
         "nsteps": float(n),
     }
-    checks = [Check("u_max_rel_diff", "<=", 1e-9, unit="relative to max |u|",
-                    source="reconstructed: criterion of this library (the contract of "
-                           "rc.as_iosys)"),
-              Check("z_rms_tail_rel", "<", 0.02, unit="tail RMS of z / command",
-                    source="reconstructed: criterion of this library")]
     fig = _figure(t, r, d, y_io, y_ref, u_io, u_ref, du)
     notes = (f"{loop.name}: {len(loop.syslist)} systems, inputs {loop.input_labels}, outputs "
              f"{loop.output_labels}, dt = {DT} s; the controller {ctl!r} as "
              "rc.as_iosys(ctl, inputs='z', outputs='u'); simulated by "
              "ct.input_output_response and by rc.simulate.")
-    return Outcome(metrics, {"interconnect_vs_simulate": fig}, notes=notes, checks=checks)
+    return Outcome(metrics, {"interconnect_vs_simulate": fig}, notes=notes)
 
 
 def _figure(t, r, d, y_io, y_ref, u_io, u_ref, du):
@@ -87,6 +93,7 @@ def _figure(t, r, d, y_io, y_ref, u_io, u_ref, du):
     plot_signals(axes[2], t, d, label="d", ylabel="(c) load d", lw=0.8)
     axes[3].semilogy(t, np.maximum(du, 1e-18), lw=0.8)
     axes[3].set_ylabel("(d) |u_pc - u_rc|")
+    log_ylim(axes[3], du)
     axes[3].grid(True, alpha=0.3)
     axes[3].set_xlabel(time_label(t))
     axes[0].set_title("RCAC loop built and simulated by python-control vs rc.simulate")
