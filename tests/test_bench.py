@@ -301,7 +301,7 @@ def test_plot_is_log_log_with_a_line_per_path_and_family():
 # -- registry, progress, timing helpers -----------------------------------------------
 def test_suites_are_registered_and_modules_discovered(tmp_path, monkeypatch):
     suites = run._discover()
-    assert {"rcac", "corrected_model", "first_call"} <= set(suites)
+    assert {"rcac", "corrected_model", "first_call", "iosys"} <= set(suites)
     assert not {"limit", "present", "reference", "cases"} & set(suites)
     # a new module retrocost/bench/<name>.py with measure(quick) is picked up
     import retrocost.bench as pkg
