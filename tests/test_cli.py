@@ -49,7 +49,8 @@ def test_console_script_has_no_traceback(tmp_path):
 
 
 def test_reproduce_writes_index_with_every_figure_and_metric(tmp_path, capsys):
-    assert main(["reproduce", "--quick", "--out", str(tmp_path), "--only", "rcac-siso"]) == 0
+    assert main(["reproduce", "--quick", "--out", str(tmp_path), "--only",
+                 "rcac-siso-mp,rcac-siso-nmp"]) == 0
     out = capsys.readouterr().out
     assert "Verification record" in out and "2/2 checks passed" in out
     index = (tmp_path / "index.html").read_text()
@@ -79,7 +80,8 @@ def test_reproduce_reports_failures_and_continues(tmp_path, capsys, monkeypatch)
         raise RuntimeError("kaput")
 
     _replace(monkeypatch, "rcac-siso-mp", boom)
-    assert main(["reproduce", "--quick", "--out", str(tmp_path), "--only", "rcac-siso"]) == 1
+    assert main(["reproduce", "--quick", "--out", str(tmp_path), "--only",
+                 "rcac-siso-mp,rcac-siso-nmp"]) == 1
     html = (tmp_path / "chapter-IX.html").read_text()
     assert "kaput" in html and "kaput" in (tmp_path / "index.html").read_text()
     assert (tmp_path / "rcac-siso-nmp" / "metrics.json").exists()

@@ -215,7 +215,7 @@ class OnlineTargetFilter(AdaptiveTargetFilter):
     # -- the engine's hooks ---------------------------------------------------------------
     def observe(self, z, y, u_applied):
         """Update the ARX estimate with z(k), u(k-1); the numerators for step k (or None)."""
-        P, Theta, st, last = self.P_id, self.Theta, self.stats, self.last
+        Theta, st, last = self.Theta, self.stats, self.last
         lz = self.lz
         if self.offset == "difference":             # Delta z(k), Delta u(k-1)
             zt, ut = z - last[:lz], u_applied - last[lz:]
