@@ -244,3 +244,23 @@ def test_as_iosys_with_an_identified_filter():
     resp = ct.input_output_response(loop, np.arange(n), np.ones(n))
     ref = rc.simulate(G, ctl, np.ones(n))
     assert np.max(np.abs(resp.outputs[1] - ref.u[:, 0])) <= 1e-9 * np.max(np.abs(ref.u))
+
+
+def test_two_step_divergence_leaves_identifier_and_state_unchanged(monkeypatch):
+    """A step that fails with DivergenceError (after the identifier has seen z) changes nothing."""
+    from retrocost.errors import DivergenceError
+    from retrocost.methods.control import rcac_twostep
+    ctl = rc.TwoStepRCAC(4, OnlineTargetFilter(1, order=4, probe_steps=20), Rtheta=1e-2)
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        ctl.step(rng.standard_normal(1))
+    before = ctl.state_vector().copy()
+    ident_before = ctl.identifier.state_vector().copy()
+    monkeypatch.setattr(rcac_twostep, "is_diverged", lambda a: True)
+    with pytest.raises(DivergenceError):
+        ctl.step(np.array([0.3]))
+    np.testing.assert_array_equal(ctl.identifier.state_vector(), ident_before)
+    np.testing.assert_array_equal(ctl.state_vector(), before)
+    monkeypatch.undo()
+    u = ctl.step(np.array([0.3]))
+    assert np.all(np.isfinite(u)) and ctl.k == 41

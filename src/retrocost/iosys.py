@@ -80,7 +80,7 @@ class RetrocostIOSystem(ct.NonlinearIOSystem):
 
 
 def as_iosys(controller, *, inputs=None, outputs=None, name=None) -> RetrocostIOSystem:
-    """A retrocost controller or estimator as a discrete-time python-control I/O system.
+    """A retrocost controller or estimator as a discrete-time python-control system.
 
     Parameters
     ----------
