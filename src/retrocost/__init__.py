@@ -23,7 +23,7 @@ __version__ = "0.1.0"
 _LAZY = {
     # engine and helpers
     "AdaptiveSubsystem": ".core", "TargetFilter": ".core", "markov_parameters": ".core",
-    "AdaptiveTargetFilter": ".core",
+    "AdaptiveTargetFilter": ".core", "OnlineTargetFilter": ".core",
     "SimulationResult": ".results", "simulate": ".simulate",
     "CorrectedModel": ".methods.corrected_model",
     "CorrectedModelResult": ".methods.corrected_model",
@@ -53,6 +53,8 @@ _LAZY = {
     "output_error_fit": ".methods.identification",
     # performance: batched runs (docs/performance.md)
     "simulate_batch": ".batch", "run_batch": ".batch",
+    # python-control interoperation (docs/python-control.md)
+    "as_iosys": ".iosys", "RetrocostIOSystem": ".iosys",
     "BatchSimulationResult": ".batch", "BatchCorrectedModelResult": ".batch",
     # ch. III, VII block-structured identification
     "identify_hammerstein": ".methods.identification",
@@ -70,6 +72,7 @@ _LAZY = {
 __all__ = [
     # engine and helpers
     "core", "systems", "AdaptiveSubsystem", "TargetFilter", "AdaptiveTargetFilter",
+    "OnlineTargetFilter",
     "markov_parameters", "SimulationResult", "simulate", "CorrectedModel",
     "CorrectedModelResult",
     # ch. IX control
@@ -90,6 +93,8 @@ __all__ = [
     "ModelRefinement", "ModelRefinementResult", "output_error_fit",
     # performance: batched runs (docs/performance.md)
     "simulate_batch", "run_batch", "BatchSimulationResult", "BatchCorrectedModelResult",
+    # python-control interoperation (docs/python-control.md)
+    "as_iosys", "RetrocostIOSystem",
     # ch. III, VII block-structured identification
     "identify_hammerstein", "identify_wiener", "HammersteinResult", "WienerResult",
     "LinearBlockRCO", "StaticMap", "SymmetrySearch", "symmetry_search", "bai_hammerstein",

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..._divergence import blank_from, run_bound, warn_diverged
+from ..._layout import ResultFrame, is_response, response_arrays, time_axis, time_label
 from ..._validation import (as_finite_vector, as_real_array, check_bool, check_choice,
                             check_int, check_real, check_size, fail, fail_type)
 from ...errors import DivergenceError
@@ -228,7 +229,10 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
 
         Parameters
         ----------
-        y : array_like, shape (nsteps,) or (nsteps, ny)
+        y : array_like, shape (nsteps,) or (nsteps, ny), or TimeResponseData
+            Measurements, (time, signal). A python-control `TimeResponseData`
+            (signal, time) gives its outputs and, when `w` is not given and
+            the model has known inputs, its inputs (see `CorrectedModel.run`).
         w : array_like, shape (nsteps, nw), optional
         reset : bool
             Reset first (default True).
@@ -244,7 +248,8 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
         -------
         res : InputReconstructionResult
             ``res.u_hat[k]`` estimates u(k - delay); ``res.xhat[k]`` is the model
-            state before step k, an estimate of x(k - delay). Records are checked
+            state before step k, an estimate of x(k - delay); ``res.time`` in
+            seconds when the model has a sample time. Records are checked
             before anything changes; a run that diverges stops there
             (``res.diverged_at``, NaN rows after it, a `DivergenceWarning`).
         """
@@ -267,7 +272,8 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
             return res
         n = Y.shape[0]
         res = InputReconstructionResult.empty(n, self.ny, self.nu, self.nx,
-                                              self.subsystem.ltheta, self._delay)
+                                              self.subsystem.ltheta, self._delay,
+                                              dt=self.corrected.dt)
         res.y[:] = Y
         diverged = None
         for k in range(n):
@@ -311,7 +317,7 @@ class InputReconstructor(CorrectedModelView, StreamingBase):
         if done:
             self.u_hat = self.corrected.v.copy()
         self.k += done
-        res = InputReconstructionResult(np.arange(n, dtype=float), Y.copy(), cm.v, l, cm.z,
+        res = InputReconstructionResult(cm.time, Y.copy(), cm.v, l, cm.z,
                                         cm.yhat, cm.xhat, cm.theta)
         res.diverged_at = cm.diverged_at
         return res
@@ -348,12 +354,17 @@ def _markov(mc, n, x0):
 
 
 def _as_record(owner, name, value, width) -> np.ndarray:
-    """A record as (nsteps >= 1, width): real, finite, |x| <= DIVERGENCE_BOUND (`as_signal`)."""
+    """A record as (nsteps >= 1, width): real, finite, |x| <= DIVERGENCE_BOUND (`as_signal`).
+
+    A python-control `TimeResponseData` (signal, time) gives its outputs.
+    """
+    if is_response(value):
+        value = response_arrays(owner, name, value)[1]
     return as_signal(owner, name, value, None, width)
 
 
 @dataclass
-class InputReconstructionResult:
+class InputReconstructionResult(ResultFrame):
     """A whole record of input estimates, arrays indexed (time, signal).
 
     Shared by `InputReconstructor.run` and the baselines (`DirectInversion`,
@@ -362,6 +373,7 @@ class InputReconstructionResult:
     Attributes
     ----------
     time : ndarray (nsteps,)
+        In seconds when the model has a sample time, else in samples.
     y : ndarray (nsteps, ny)
         Measurement.
     u_hat : ndarray (nsteps, nu)
@@ -411,8 +423,8 @@ class InputReconstructionResult:
     diverged_at: int | None = None
 
     @classmethod
-    def empty(cls, n, ny, nu, nx, ltheta, delay):
-        return cls(np.arange(n, dtype=float), np.zeros((n, ny)), np.zeros((n, nu)), delay,
+    def empty(cls, n, ny, nu, nx, ltheta, delay, dt=None):
+        return cls(time_axis(n, dt), np.zeros((n, ny)), np.zeros((n, nu)), delay,
                    np.zeros((n, ny)), np.zeros((n, ny)), np.zeros((n, nx)),
                    np.zeros((n, ltheta)))
 
@@ -484,7 +496,7 @@ class InputReconstructionResult:
                     ax.text(0.02, 0.04, f"peak |u_hat| = {peak:.3g} (off scale)",
                             transform=ax.transAxes, fontsize="x-small", color="C1")
             ax.set_xlim(t[k1], t[max(k1, k2 - 1)])
-            ax.set_xlabel("k (samples)")
+            ax.set_xlabel(time_label(t))
         tops[0].set_ylabel("input")
         tops[0].set_title("start" if len(tops) == 2 else "", fontsize="small")
         if len(tops) == 2:
@@ -517,7 +529,7 @@ class InputReconstructionResult:
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize="x-small", loc="upper right")
         if n_err:
-            fig.axes[-1].set_xlabel("k (samples)")
+            fig.axes[-1].set_xlabel(time_label(t))
         if title:
             fig.suptitle(title)
         return fig

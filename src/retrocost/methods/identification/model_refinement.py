@@ -34,6 +34,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..._divergence import blank_from, run_bound, warn_diverged
+from ..._layout import time_label
 from ..._validation import (as_finite_vector, as_weight, check_bool, check_choice,
                             check_indices, check_int, check_lam, check_size, fail, fail_type)
 from ...errors import DivergenceError
@@ -337,7 +338,11 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         return self.estimates.copy()
 
     def run(self, y, w=None, *, reset: bool = True) -> "ModelRefinementResult":
-        """Step through a record; y (nsteps, ny), w (nsteps, nw)."""
+        """Step through a record; y (nsteps, ny), w (nsteps, nw) (or y a TimeResponseData).
+
+        As `CorrectedModel.run`: (time, signal) records, ``time`` in seconds
+        when the model has a sample time.
+        """
         owner = type(self).__name__
         mc = self._mc
         Y, W = read_records(owner, mc, y, w)
@@ -347,7 +352,7 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
             self.reset()
         eng = self.loop.subsystem
         bound = run_bound(Y, W, self.loop.xhat)
-        base = CorrectedModelResult.empty(n, mc.ny, mc.nv, mc.nx, eng.ltheta)
+        base = CorrectedModelResult.empty(n, mc.ny, mc.nv, mc.nx, eng.ltheta, dt=self.loop.dt)
         est = np.zeros((n, self.ntheta))
         vrec = np.zeros((n, mc.nv))
         y0h = np.zeros((n, self.y0hat.size))
@@ -522,7 +527,10 @@ class ModelRefinementResult(CorrectedModelResult):
         matplotlib.figure.Figure
         """
         fig, axes = new_figure(3, 1, width=7.5, height_per_row=2.0)
-        t, xlabel = time_axis(self.time.size, dt)
+        if dt is None:                      # the result's own time (seconds when known)
+            t, xlabel = self.time, time_label(self.time)
+        else:
+            t, xlabel = time_axis(self.time.size, dt)
         plot_signals(axes[0], t, self.z, label="z", ylabel=r"$z = \hat y - y$", lw=0.8,
                      legend=False)
         plot_signals(axes[1], t, self.v, label="v", ylabel="v (reconstructed)", lw=0.8,
