@@ -7,6 +7,7 @@ import numpy as np
 from ._divergence import blank_from, first_divergence, is_diverged, run_bound, warn_diverged
 from ._validation import as_finite_vector, as_real_array, check_bool, fail, fail_type
 from .core._fastpath import as_c, engine_kernel_ready, engine_stop, run_engine_loop
+from ._layout import is_response, response_arrays
 from .core.lti import as_discrete_ss
 from .errors import DIVERGENCE_BOUND, DivergenceError
 from .results import SimulationResult
@@ -17,11 +18,15 @@ __all__ = ["simulate", "as_signal", "check_plant", "check_controller", "check_li
 def as_signal(owner: str, name: str, value, nsteps: int | None, width: int) -> np.ndarray:
     """Return a signal as a float array of shape (nsteps, width).
 
-    Accepts shape (nsteps,) when width == 1, or (nsteps, width). With
-    ``nsteps=None`` the length is taken from `value` (at least one sample).
-    Strings, bools and complex values are refused, and so are NaN, inf and
-    entries beyond `DIVERGENCE_BOUND`.
+    Accepts shape (nsteps,) when width == 1, or (nsteps, width), or a
+    python-control `TimeResponseData` (its outputs, transposed from
+    python-control's (signal, time) layout). With ``nsteps=None`` the length
+    is taken from `value` (at least one sample). Strings, bools and complex
+    values are refused, and so are NaN, inf and entries beyond
+    `DIVERGENCE_BOUND`.
     """
+    if is_response(value):
+        value = response_arrays(owner, name, value)[1]
     want = f"({'nsteps' if nsteps is None else nsteps}, {width})"
     rule = f"a real array of shape {want}" + (" or (nsteps,)" if width == 1 else "")
     arr = as_real_array(owner, name, value, finite=False, rule=rule)
@@ -121,9 +126,12 @@ def simulate(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_limits=N
     controller : RCAC or any object with ``step(z, ...)`` and ``reset()``
         Reset at the start (unless ``reset=False``); its settings are not changed.
         A controller that states its sizes (``lz``, ``ly``, ``lu``) must fit the plant.
-    r : array_like, shape (nsteps,) or (nsteps, lz)
+    r : array_like, shape (nsteps,) or (nsteps, lz), or TimeResponseData
         Command; its length sets the number of samples. Use zeros for pure
-        disturbance rejection.
+        disturbance rejection. Signals are (time, signal); a python-control
+        `TimeResponseData` (signal, time) gives its outputs, transposed (its
+        ``time`` is not used: row k is sample k). The same holds for `w`
+        and `v`.
     x0 : array_like, shape (nstates,), optional
         Initial state (zero by default).
     w : array_like, shape (nsteps,) or (nsteps, lw), optional
@@ -153,7 +161,9 @@ def simulate(sys, controller, r, x0=None, *, w=None, Bw=None, v=None, u_limits=N
     res : SimulationResult
         Arrays indexed (time, signal): ``res.z``, ``res.u`` (commanded),
         ``res.u_applied``, ``res.y``, ``res.r``, ``res.x`` and ``res.theta``
-        (when the controller has one). ``res.plot()`` draws z, u and theta.
+        (when the controller has one); ``res.time`` in seconds (samples when
+        the plant's dt is True). ``res.plot()`` draws z, u and theta,
+        ``res.to_pandas()`` gives a DataFrame.
         ``res.diverged_at`` is None, or the first sample at which the plant
         state, a signal or theta became non-finite or exceeded
         `retrocost.errors.DIVERGENCE_BOUND`; the rows from there on are NaN,

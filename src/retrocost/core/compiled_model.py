@@ -205,7 +205,7 @@ class CompiledModelCopy(NonlinearModelCopy):
         self.dt = None if dt is None else check_real(owner, "dt", dt, low=0.0, low_open=True)
         self.substeps = 0 if dt is None else check_int(owner, "substeps", substeps, minimum=1)
         super().__init__(self._f, self._h, nx=nx, nv=nv, ny=ny, nw=nw,
-                         jacobians=self._jac, owner=owner)
+                         jacobians=self._jac, dt=self.dt, owner=owner)
 
     @property
     def kernels(self) -> tuple:

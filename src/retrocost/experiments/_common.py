@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._layout import time_label
 from ..plotting import legend_outside, log_ylim, new_figure, plot_signals, plot_theta, rms_tail
 
 __all__ = ["ZeroController", "rms_tail", "steps", "control_figure", "control_metrics",
@@ -85,7 +86,7 @@ def control_figure(res, *, title: str, w=None, open_loop=None, logz: bool = Fals
             plot_signals(axes[3], t, res.r, label="r", ylabel="(d) r, y", legend=False)
             plot_signals(axes[3], t, res.y, label="y", style="--", legend=False)
         legend_outside(axes[3], fontsize="x-small")
-    axes[-1].set_xlabel("k (samples)")
+    axes[-1].set_xlabel(time_label(t))
     axes[0].set_title(title, fontsize="medium")
     return fig
 

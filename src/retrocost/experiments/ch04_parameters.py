@@ -92,7 +92,7 @@ def _refine(mr: ModelRefinement, truth, names, y, w, wv, yv, dt, title, xv0=None
     m["y_rms_error_initial"] = _rms(mr.predict(wv, mr.initial_estimates, x0=xv0) - yv)
     m["y_rms_error_refined"] = _rms(mr.predict(wv, est[-1], x0=xv0) - yv)
     m["y_rms_error_refined_oe"] = _rms(mr.predict(wv, oe.theta, x0=xv0) - yv)
-    t = res.time * dt
+    t = np.arange(res.time.shape[0]) * dt
     fig, axes = new_figure(len(truth) + 1, 1, height_per_row=1.8)
     for i, ax in enumerate(axes[:-1]):
         ax.plot(t, est[:, i], lw=1.0, label="RCMR estimate")

@@ -18,6 +18,7 @@ import numpy as np
 
 from .._divergence import (blank_from, divergence_error, first_divergence, is_diverged,
                            run_bound, warn_diverged)
+from .._layout import ResultFrame, response_records, time_axis, time_label
 from .._validation import as_finite_vector, check_bool, fail, fail_type
 from ..core._fastpath import as_c, engine_kernel_ready, engine_stop, run_engine_loop
 from ..core.adaptive_subsystem import AdaptiveSubsystem
@@ -102,6 +103,11 @@ class CorrectedModel(StreamingBase):
     def nx(self) -> int:
         return self._model.nx
 
+    @property
+    def dt(self):
+        """Sample time of the model in seconds (None when it has none)."""
+        return getattr(self._model, "dt", None)
+
     def reset(self) -> None:
         """Model state back to x0, subsystem reset."""
         self.subsystem.reset()
@@ -178,8 +184,12 @@ class CorrectedModel(StreamingBase):
             fast=None) -> "CorrectedModelResult":
         """Step through a whole record; y (nsteps, ny), w (nsteps, nw).
 
-        `regressor_y` (nsteps, subsystem.ly), optional, gives each step's
-        ``regressor_y`` (see `step`).
+        Records are (time, signal). `y` may be a python-control
+        `TimeResponseData` (signal, time): its outputs are the measurement and,
+        when `w` is not given, its inputs the known inputs (see
+        `retrocost._layout.response_records`). `regressor_y` (nsteps,
+        subsystem.ly), optional, gives each step's ``regressor_y`` (see
+        `step`). The result's ``time`` is in seconds when the model has a dt.
 
         With a `LinearModelCopy`, no (or a linear) `regressor_signal` and an
         `AdaptiveSubsystem` whose regressor the kernels advance (e.g. `RCAC`)
@@ -223,7 +233,7 @@ class CorrectedModel(StreamingBase):
         """The streaming loop of `run`; stops at the first diverged sample."""
         n = Y.shape[0]
         out = CorrectedModelResult.empty(n, self._model.ny, self._model.nv, self._model.nx,
-                                         self.subsystem.ltheta)
+                                         self.subsystem.ltheta, dt=self.dt)
         out.y[:] = Y
         diverged = None
         for k in range(n):
@@ -303,7 +313,7 @@ class CorrectedModel(StreamingBase):
             engine_stop(self.subsystem, status)   # the engine diverged: marked, as when streaming
         except DivergenceError:
             pass
-        return _kernel_result(Y, rec, done, bound)
+        return _kernel_result(Y, rec, done, bound, self.dt)
 
 
 def _linear_map(signal, ly, model):
@@ -316,7 +326,7 @@ def _linear_map(signal, ly, model):
     return as_c(C0), as_c(D0 if model.nw else np.zeros((ly, 0)))
 
 
-def _kernel_result(Y, rec, done, bound) -> "CorrectedModelResult":
+def _kernel_result(Y, rec, done, bound, dt=None) -> "CorrectedModelResult":
     """The kernel's records as a result, NaN from the first diverged sample on.
 
     The kernel stops at a non-finite signal (`done` < nsteps); a recorded row
@@ -327,7 +337,7 @@ def _kernel_result(Y, rec, done, bound) -> "CorrectedModelResult":
                          bound=bound)
     diverged = k if k is not None else (done if done < n else None)
     blank_from(diverged, rec["y"], rec["z"], rec["u_applied"], rec["x"], rec["theta"])
-    return CorrectedModelResult(np.arange(n, dtype=float), Y.copy(), rec["y"], rec["z"],
+    return CorrectedModelResult(time_axis(n, dt), Y.copy(), rec["y"], rec["z"],
                                 rec["u_applied"], rec["x"], rec["theta"], diverged)
 
 
@@ -335,8 +345,11 @@ def read_records(owner: str, model, y, w):
     """Measurement and known-input records of a whole run, checked: (Y (n, ny), W (n, nw) or None).
 
     `model` is the model copy (its ny and nw); w is required when the model
-    has known inputs and refused when it has none.
+    has known inputs and refused when it has none. `y` may be a python-control
+    `TimeResponseData` (see `retrocost._layout.response_records`): its outputs,
+    and its inputs as `w` when `w` is not given.
     """
+    y, w = response_records(owner, model, y, w)
     Y = as_signal(owner, "y", y, None, model.ny)
     W = None
     if model.nw:
@@ -406,12 +419,13 @@ class CorrectedModelView:
 
 
 @dataclass
-class CorrectedModelResult:
+class CorrectedModelResult(ResultFrame):
     """Arrays of a `CorrectedModel.run`, indexed (time, signal).
 
     Attributes
     ----------
     time : ndarray (nsteps,)
+        In seconds when the model has a sample time, else in samples.
     y, yhat, z : ndarray (nsteps, ny)
         Measurement, model output and residual.
     v : ndarray (nsteps, nv)
@@ -453,8 +467,8 @@ class CorrectedModelResult:
     diverged_at: int | None = None
 
     @classmethod
-    def empty(cls, n, ny, nv, nx, lt):
-        return cls(np.arange(n, dtype=float), np.zeros((n, ny)), np.zeros((n, ny)),
+    def empty(cls, n, ny, nv, nx, lt, dt=None):
+        return cls(time_axis(n, dt), np.zeros((n, ny)), np.zeros((n, ny)),
                    np.zeros((n, ny)), np.zeros((n, nv)), np.zeros((n, nx)), np.zeros((n, lt)))
 
     def plot(self, *, title: str | None = None, v_true=None):
@@ -470,7 +484,7 @@ class CorrectedModelResult:
         plot_theta(axes[3], t, self.theta)
         for ax in axes[:3]:                    # the same width as the theta panel
             legend_outside(ax, fontsize="x-small")
-        axes[-1].set_xlabel("k (samples)")
+        axes[-1].set_xlabel(time_label(t))
         if title:
             axes[0].set_title(title)
         return fig

@@ -181,7 +181,7 @@ def sdof_compliance(*, dt: float = SDOF_DT) -> NonlinearModelCopy:
     sensitivity to s is positive, so G_f = 1 carries its sign.
     """
     dyn = _SdofDynamics(check_real("sdof_compliance", "dt", dt, low=0.0, low_open=True))
-    return NonlinearModelCopy(dyn.f, dyn.h, nx=2, nv=1, ny=1, nw=1)
+    return NonlinearModelCopy(dyn.f, dyn.h, nx=2, nv=1, ny=1, nw=1, dt=dt)
 
 
 class _SdofDynamics:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from collections import deque
 
 import numpy as np
@@ -14,7 +15,8 @@ from ..._validation import (as_finite_vector, as_weight, check_bool, check_choic
 from ...core._kernels import all_finite, rls_rows_update
 from ...core.base import StepSignals, StreamingBase
 from ...core.regressors import DenseRegressor
-from ...errors import DIVERGENCE_BOUND
+from ...core.target_filter import AdaptiveTargetFilter
+from ...errors import DIVERGENCE_BOUND, DivergenceError
 from .rcac import check_rcac_size
 
 __all__ = ["TwoStepRCAC"]
@@ -39,9 +41,13 @@ class TwoStepRCAC(StepSignals, StreamingBase):
     ----------
     nc : int
         Controller order (see `RCAC` for the regressor).
-    Hbar : array_like, shape (s, lz, lu), (lz, s*lu) for lu given, or scalar
+    Hbar : array_like, shape (s, lz, lu), (lz, s*lu) for lu given, or scalar; or OnlineTargetFilter
         The blocks H_{i_1}, ..., H_{i_s}. The dissertation's H~ = [H3; H2; H1]
         is ``Hbar=[H3, H2, H1], delays=[3, 2, 1]``. A scalar is SISO with s = 1.
+        An `OnlineTargetFilter` (a copy is kept as `identifier`) identifies
+        them while the controller runs (no model needed): its Markov
+        parameters at `delays` (default [1]); during its start-up the fit is
+        held and its dither is added to u, then the histories restart.
     delays : sequence of int, optional
         i_1, ..., i_s (each >= 1, distinct); default ``s, s-1, ..., 1`` (the
         caption order, newest last).
@@ -98,6 +104,13 @@ class TwoStepRCAC(StepSignals, StreamingBase):
         if lu is not None:
             check_int(owner, "lu", lu, minimum=1)
 
+        self.identifier = None
+        if isinstance(Hbar, AdaptiveTargetFilter):
+            # blocks identified online (RCAC without a model): placeholders until known
+            self.identifier = copy.deepcopy(Hbar)
+            self._state_children = ("regressor", "identifier")
+            n_blocks = 1 if delays is None else len(np.atleast_1d(delays))
+            Hbar = np.ones((n_blocks, Hbar.lz, Hbar.lu))
         blocks = _as_blocks(owner, Hbar, lu)
         s, lz, lu_ = blocks.shape
         self.lz, self.lu = lz, lu_
@@ -179,6 +192,8 @@ class TwoStepRCAC(StepSignals, StreamingBase):
         # _z_past[j] = z(k-j) (performance stacking)
         self._z_past = np.zeros((depth, self.lz))
         self._window_rows = deque(maxlen=self.window * len(self._fit_idx))
+        if self.identifier is not None:
+            self.identifier.reset()
 
     def step(self, z, y=None, u_applied=None) -> np.ndarray:
         """Advance one sample: optimize past controls with z(k), refit theta, return u(k).
@@ -197,6 +212,21 @@ class TwoStepRCAC(StepSignals, StreamingBase):
                 raise fail(owner, name, f"at most {DIVERGENCE_BOUND:.0e} in magnitude",
                            sig.copy())
         z, y, ua = z.copy(), y.copy(), ua.copy()
+        if self.identifier is None:
+            return self._step(owner, z, y, ua)
+        # the identifier advances before the fit: on a divergence the whole state
+        # (identifier included) is put back, so a failed step changes nothing
+        saved = self.state_vector()
+        try:
+            return self._step(owner, z, y, ua)
+        except DivergenceError:
+            self.set_state_vector(saved)
+            raise
+
+    def _step(self, owner, z, y, ua) -> np.ndarray:
+        held = self.identifier is not None and self._observe_identifier(z, y, ua)
+        if self.identifier is not None and self.identifier.restarting():
+            ua = self._restart_history()
         # shifted histories, computed aside: row j holds time k-1-j
         Phi_past = np.concatenate([self.Phi[None], self._Phi_past[:-1]])
         u_past = np.concatenate([ua[None], self._u_past[:-1]])
@@ -233,7 +263,7 @@ class TwoStepRCAC(StepSignals, StreamingBase):
         X = np.vstack([Phi_past[rows[j]] for j in self._fit_idx])
         t = np.concatenate([Uhat[j] for j in self._fit_idx])
         theta, P, window = self.theta, self.P, self._window_rows
-        if self.k >= self.hold:
+        if self.k >= self.hold and not held:
             if self.fit == "rls":
                 theta, P = self.theta.copy(), self.P.copy()
                 with np.errstate(over="ignore", invalid="ignore"):
@@ -249,6 +279,8 @@ class TwoStepRCAC(StepSignals, StreamingBase):
         Phi = self.regressor.Phi_of(phi)
         with np.errstate(over="ignore", invalid="ignore"):
             u = Phi @ theta
+        if self.identifier is not None and self.identifier.excitation() is not None:
+            u = u + self.identifier.excitation()       # start-up dither
         if is_diverged(u):
             self.regressor.set_state(saved)
             raise divergence_error(owner, "the output u", self.k)
@@ -259,6 +291,30 @@ class TwoStepRCAC(StepSignals, StreamingBase):
         self.Phi, self.u = Phi, u
         self.k += 1
         return self.u.copy()
+
+    # -- Hbar identified online (Hbar given as an OnlineTargetFilter) ----------
+    def _observe_identifier(self, z, y, ua) -> bool:
+        """Feed the identifier; use its Markov parameters at the delays. True: hold."""
+        ident = self.identifier
+        ident.observe(z.copy(), y.copy(), ua.copy())
+        if ident.holding():
+            return True
+        if ident.confident:
+            H = ident.taps(int(self._delays.max()))
+            self._blocks = np.ascontiguousarray(H[self._delays - 1])
+            self._Hbar = (np.hstack(list(self._blocks)) if self.stack == "controls"
+                          else np.vstack(list(self._blocks)))
+        return False
+
+    def _restart_history(self) -> np.ndarray:
+        """Zero the signal histories when the identified blocks take over (theta, P kept)."""
+        self.regressor.reset()
+        self.Phi = np.zeros_like(self.Phi)
+        self.u = np.zeros(self.lu)
+        self._Phi_past[...] = 0.0
+        self._u_past[...] = 0.0
+        self._z_past[...] = 0.0
+        return self.u
 
     # the fitting window (a deque of (row, target) pairs) in the packed state vector:
     # [count, then maxlen rows of (x (ltheta), t)], zero-padded; empty for fit="rls"

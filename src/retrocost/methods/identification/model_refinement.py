@@ -47,7 +47,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from ... import _layout
 from ..._divergence import blank_from, first_divergence, run_bound, warn_diverged
+from ..._layout import time_label
 from ..._validation import (as_finite_vector, as_weight, check_bool, check_choice,
                             check_indices, check_int, check_lam, check_size, fail, fail_type)
 from ...core._fastpath import (as_c, engine_kernel_ready, engine_stop, finish_engine,
@@ -487,14 +489,15 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         return self.estimates.copy()
 
     def run(self, y, w=None, *, reset: bool = True, fast=None) -> "ModelRefinementResult":
-        """Step through a record; y (nsteps, ny), w (nsteps, nw).
+        """Step through a record; y (nsteps, ny), w (nsteps, nw) (or y a TimeResponseData).
 
-        The record runs in one compiled kernel when the model allows it
-        (`kernel_ready`): a parameter of a `CompiledModelCopy` or of a linear
-        model, or a linear structure (the engine's closed-loop kernel, then the
-        fit over its records), with the same results to rounding and the same
-        final state as the streaming loop. ``fast=False`` forces the loop,
-        ``fast=True`` requires the kernel.
+        As `CorrectedModel.run`: (time, signal) records, ``time`` in seconds
+        when the model has a sample time. The record runs in one compiled
+        kernel when the model allows it (`kernel_ready`): a parameter of a
+        `CompiledModelCopy` or of a linear model, or a linear structure (the
+        engine's closed-loop kernel, then the fit over its records), with the
+        same results to rounding and the same final state as the streaming
+        loop. ``fast=False`` forces the loop, ``fast=True`` requires the kernel.
         """
         owner = type(self).__name__
         mc = self._mc
@@ -520,7 +523,7 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
                               "the model copy, the estimates or theta")
             return out
         eng = self.loop.subsystem
-        base = CorrectedModelResult.empty(n, mc.ny, mc.nv, mc.nx, eng.ltheta)
+        base = CorrectedModelResult.empty(n, mc.ny, mc.nv, mc.nx, eng.ltheta, dt=self.loop.dt)
         est = np.zeros((n, self.ntheta))
         vrec = np.zeros((n, mc.nv))
         y0h = np.zeros((n, self.y0hat.size))
@@ -623,8 +626,9 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         blank_from(diverged, rec["x"], rec["yhat"], rec["z"], rec["v"], rec["theta"], est,
                    rec["vrec"])
         return ModelRefinementResult(
-            np.arange(n, dtype=float), Y.copy(), rec["yhat"], rec["z"], rec["v"], rec["x"],
-            rec["theta"], diverged, estimates=est, v_rec=rec["vrec"], y0hat=np.zeros((n, 0)))
+            _layout.time_axis(n, self.loop.dt), Y.copy(), rec["yhat"], rec["z"], rec["v"],
+            rec["x"], rec["theta"], diverged, estimates=est, v_rec=rec["vrec"],
+            y0hat=np.zeros((n, 0)))
 
     def _kernel_stop(self, eng, status, done, Y, W, bound, *records):
         """The sample at which a kernel run diverged (as the streaming loop marks it), or None.
@@ -697,9 +701,9 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
                                      rec["u_applied"], rec["theta"], est)
         blank_from(diverged, rec["x"], rec["y"], rec["z"], rec["u_applied"], rec["theta"], est,
                    vrec, y0h)
-        return ModelRefinementResult(np.arange(n, dtype=float), Y.copy(), rec["y"], rec["z"],
-                                     rec["u_applied"], rec["x"], rec["theta"], diverged,
-                                     estimates=est, v_rec=vrec, y0hat=y0h)
+        return ModelRefinementResult(_layout.time_axis(n, self.loop.dt), Y.copy(), rec["y"],
+                                     rec["z"], rec["u_applied"], rec["x"], rec["theta"],
+                                     diverged, estimates=est, v_rec=vrec, y0hat=y0h)
 
     # -- the refined model ----------------------------------------------
     def _theta(self, theta):
@@ -859,7 +863,10 @@ class ModelRefinementResult(CorrectedModelResult):
         matplotlib.figure.Figure
         """
         fig, axes = new_figure(3, 1, width=7.5, height_per_row=2.0)
-        t, xlabel = time_axis(self.time.size, dt)
+        if dt is None:                      # the result's own time (seconds when known)
+            t, xlabel = self.time, time_label(self.time)
+        else:
+            t, xlabel = time_axis(self.time.size, dt)
         plot_signals(axes[0], t, self.z, label="z", ylabel=r"$z = \hat y - y$", lw=0.8,
                      legend=False)
         plot_signals(axes[1], t, self.v, label="v", ylabel="v (reconstructed)", lw=0.8,
