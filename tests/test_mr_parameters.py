@@ -136,6 +136,22 @@ def test_kernel_run_that_diverges_is_marked_as_the_loop_marks_it():
     assert np.all(np.isnan(rb.estimates[rb.diverged_at:]))
 
 
+@pytest.mark.parametrize("fast", [False, True])
+def test_divergence_with_a_scalar_prior_suggests_a_prior_per_parameter(fast):
+    """A damping of 2e-4 next to a stiffness of 1 (the Silverbox in volts): with Rtheta = 1 the
+    damping estimate jumps by O(1) and the copy blows up; the warning says what to try."""
+    mr, y, w = _duffing_case(300)
+    start = np.array([2e-4, 1.0, 0.0])
+    small = rc.ModelRefinement(duffing(m=5e-6, dt=1.6e-3), structure="parameter",
+                               theta0=start)
+    with pytest.warns(DivergenceWarning, match=r"diverged at sample \d+.*Rtheta per parameter"):
+        res = small.run(300 * y, 300 * w, fast=fast)
+    assert res.diverged_at is not None
+    scaled = rc.ModelRefinement(duffing(m=5e-6, dt=1.6e-3), structure="parameter",
+                                theta0=start, Rtheta=np.diag(1.0 / np.array([2e-4, 1, 1]) ** 2))
+    assert scaled._hint() == ""
+
+
 @pytest.mark.parametrize("name", ["mr-duffing-parameters", "mr-tanks-parameters"])
 def test_experiment_quick_form(name):
     out = get(name)(Context(quick=True))

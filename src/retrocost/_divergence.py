@@ -90,12 +90,12 @@ def blank_from(k: int | None, *arrays) -> None:
 
 
 def warn_diverged(owner: str, k: int, bound: float, what: str = "its signals or state", *,
-                  stacklevel=3):
-    """Issue the `DivergenceWarning` of a run that diverged at sample `k`."""
+                  hint: str = "", stacklevel=3):
+    """Issue the `DivergenceWarning` of a run that diverged at sample `k` (`hint`: what to try)."""
     warnings.warn(DivergenceWarning(
         f"{owner}: the run diverged at sample {k} ({what} became non-finite or exceeded "
         f"{bound:.3g}); the result's diverged_at = {k} and its rows from sample {k} on "
-        f"are NaN."), stacklevel=stacklevel)
+        f"are NaN.{' ' + hint if hint else ''}"), stacklevel=stacklevel)
 
 
 def divergence_error(owner: str, what: str, step: int) -> DivergenceError:

@@ -520,7 +520,7 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
                    else self._run_subsystem_kernel(Y, W, bound))
             if out.diverged_at is not None:
                 warn_diverged(owner, out.diverged_at, bound,
-                              "the model copy, the estimates or theta")
+                              "the model copy, the estimates or theta", hint=self._hint())
             return out
         eng = self.loop.subsystem
         base = CorrectedModelResult.empty(n, mc.ny, mc.nv, mc.nx, eng.ltheta, dt=self.loop.dt)
@@ -549,8 +549,17 @@ class ModelRefinement(CorrectedModelView, StreamingBase):
         blank_from(diverged, base.xhat, base.v, base.yhat, base.z, base.theta, est, vrec, y0h)
         base.diverged_at = diverged
         if diverged is not None:
-            warn_diverged(owner, diverged, bound, "the model copy, the estimates or theta")
+            warn_diverged(owner, diverged, bound, "the model copy, the estimates or theta",
+                          hint=self._hint())
         return ModelRefinementResult(**base.__dict__, estimates=est, v_rec=vrec, y0hat=y0h)
+
+    def _hint(self) -> str:
+        """What to try when a parameter refinement diverges (its prior is one scalar)."""
+        if self.structure != "parameter" or np.ndim(self.Rtheta) != 0:
+            return ""
+        return ("With parameters of different sizes a scalar Rtheta lets the small ones move "
+                "as far as the large ones: give Rtheta per parameter (e.g. "
+                "np.diag(1 / scale**2), scale the expected size of each) and theta_limits.")
 
     def kernel_ready(self, Y=None, W=None) -> bool:
         """True if `run` can use a whole-run kernel (for records Y, W if given)."""
