@@ -260,3 +260,28 @@ def test_windup_warning_in_a_whole_run_and_none_with_bounded_forgetting():
         warnings.simplefilter("error")
         rc.simulate(G, rc.RCAC(1, [1.0], lam=0.98, forgetting="bounded"), np.zeros(3000))
         rc.simulate(G, rc.RCAC(1, [1.0], lam=1.0), np.zeros(3000))
+
+
+# -- the streaming fast path ----------------------------------------------------------
+def test_step_takes_strided_and_single_sample_views_like_copies(rng):
+    """The fast path calls the compiled step directly for C-contiguous z only.
+
+    A strided z (a column of a matrix, every other entry) must give exactly what
+    its contiguous copy gives, and so must a strided or read-only (1,) view for
+    lz = 1; a kernel that read a strided z as contiguous would differ at once.
+    """
+    a, b = _ctl(), _ctl()
+    Z = np.asfortranarray(rng.standard_normal((30, 2)))
+    W = rng.standard_normal((30, 4))
+    for k in range(30):
+        zs = Z[k] if k % 2 else W[k, ::2]              # strided views, shape (2,)
+        assert not zs.flags.c_contiguous
+        np.testing.assert_array_equal(a.step(zs), b.step(np.ascontiguousarray(zs)))
+    np.testing.assert_array_equal(a.theta, b.theta)
+    Nf = rc.markov_parameters(rc.systems.mp_siso(), 2)
+    c, d = rc.RCAC(4, Nf, integrator=True), rc.RCAC(4, Nf, integrator=True)
+    for v in rng.standard_normal(40):
+        strided = np.array([v, 0.0, 0.0])[::3]          # shape (1,), stride 24 bytes
+        ro = np.broadcast_to(np.float64(v), (1,))       # read-only, stride 0
+        np.testing.assert_array_equal(c.step(strided if v > 0 else ro), d.step(np.array([v])))
+    np.testing.assert_array_equal(c.P, d.P)

@@ -29,8 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["pack", "layout", "limit_step", "limit_run", "compiled", "available", "HEADER",
-           "PLAIN_UPDATE"]
+__all__ = ["pack", "layout", "limit_step", "stepper", "limit_run", "compiled", "available",
+           "HEADER", "PLAIN_UPDATE"]
 
 #: Slots at the start of the state: nc, lu, lz, nf, integrator, lam, sqrt(ru), rows.
 HEADER = 8
@@ -212,18 +212,43 @@ def limit_step(s, z):
     return s[ou:ou + int(s[1])].copy()
 
 
+def stepper(s):
+    """The streaming limit as ``step(z) -> u`` on the packed state `s` (the bench's column).
+
+    One compiled call of the update (no reference counting, as the engine's
+    kernels), then a copy of u made in Python, which is the cheapest way to
+    hand out a fresh u per call (a compiled function that allocates and
+    returns the array costs more), the same contract and the same copy as
+    `RCAC.step`. Plain Python when numba is not available.
+    """
+    compiled()
+    nc, lu, lz, nf, integ, rows = (int(v) for v in s[[0, 1, 2, 3, 4, 7]])
+    o = layout(nc, lu, lz, nf, bool(integ), rows)["u"][0]
+    u = s[o:o + lu]
+    update = _update
+
+    def step(z):
+        update(s, z)
+        return u.copy()
+    return step
+
+
 def limit_run(s, A, B, C, R, Z, U):
     """Whole-run limit: y = C x, z = y - R[i], u = step(z), x <- A x + B u.
 
     `R` (nsteps, lz) is the command; `Z` and `U` (nsteps, lz) and (nsteps, lu)
     receive z and u. The plant starts from rest; returns the final x.
     """
+    x = np.zeros(A.shape[0])
+    _run(s, A, B, C, R, Z, U, x, np.empty(A.shape[0]), np.empty(C.shape[0]))
+    return x
+
+
+def _run(s, A, B, C, R, Z, U, x, xn, z):
+    """The loop of `limit_run` on the work arrays x (the state), xn, z (allocates nothing)."""
     n = A.shape[0]
     m = B.shape[1]
     p = C.shape[0]
-    x = np.zeros(n)
-    xn = np.empty(n)
-    z = np.empty(p)
     for i in range(R.shape[0]):
         for a in range(p):
             acc = 0.0
@@ -244,7 +269,6 @@ def limit_run(s, A, B, C, R, Z, U):
             xn[a] = acc + acc2
         for a in range(n):
             x[a] = xn[a]
-    return x
 
 
 _COMPILED = None
@@ -262,11 +286,15 @@ def compiled():
     numba is imported here, not with this module; the first call compiles
     (or loads the cache next to this file).
     """
-    global _COMPILED, _update
+    global _COMPILED, _update, _run
     if _COMPILED is None and available():
         import numba
         jit = numba.njit(cache=True, nogil=True)
+        # the loops that allocate nothing without reference counting, as the
+        # engine's kernels (`core._kernels.jit_nonrt`)
+        nonrt = numba.njit(cache=True, nogil=True, _nrt=False)
         if not isinstance(_update, numba.core.dispatcher.Dispatcher):
-            _update = jit(_update)     # the callers below resolve it when compiled
+            _update = nonrt(_update)     # the callers below resolve them when compiled
+            _run = nonrt(_run)
         _COMPILED = (jit(limit_step), jit(limit_run))
     return _COMPILED

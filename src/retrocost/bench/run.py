@@ -28,7 +28,6 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass
-from functools import partial
 
 import numpy as np
 
@@ -182,6 +181,7 @@ def _control_paths(case, sz: dict, kernels) -> tuple[dict, dict]:
     """The `TimedPath`s of one control case and facts about them."""
     from ..batch import simulate_batch
     from ..simulate import simulate
+    from . import limit
     from .cases import plant_loop
     G = case.plant()
     A, B, C = case.matrices()
@@ -198,8 +198,7 @@ def _control_paths(case, sz: dict, kernels) -> tuple[dict, dict]:
              "numpy": TimedPath(stream, lambda: case.reference().step, ns),
              "step": TimedPath(stream, lambda: case.controller().step, ns)}
     if kernels is not None:
-        paths["limit_step"] = TimedPath(stream, lambda: partial(kernels[0], case.limit_state()),
-                                        ns)
+        paths["limit_step"] = TimedPath(stream, lambda: limit.stepper(case.limit_state()), ns)
     ctl = case.controller()
     paths["simulate"] = TimedPath(lambda c: simulate(G, c, r_w), lambda: ctl, nw)
     paths["batch"] = TimedPath(lambda c: simulate_batch(G, c, r_b, nruns=nb, record=("u",)),

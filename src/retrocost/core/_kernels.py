@@ -39,7 +39,7 @@ import numpy as np
 
 from ..errors import DIVERGENCE_BOUND
 
-__all__ = ["NUMBA_ENABLED", "jit", "all_finite", "all_bounded", "first_bad_row",
+__all__ = ["NUMBA_ENABLED", "jit", "jit_nonrt", "direct_entry", "all_finite", "all_bounded", "first_bad_row",
            "rls_rows_update",
            "filter_history", "structured_regressor", "dense_phi", "engine_step_z",
            "engine_step", "engine_update_phi", "signals_status", "closed_loop_run",
@@ -66,6 +66,40 @@ def jit(func):
     if NUMBA_ENABLED:
         return _numba.njit(cache=True, nogil=True)(func)
     return func
+
+
+def jit_nonrt(func):
+    """`jit` without numba's reference counting, for kernels that allocate nothing.
+
+    Every array a kernel binds (a view of the packed buffer, an argument of an
+    inlined helper) otherwise costs an atomic increment and decrement of its
+    owner's count: about 60 per engine step, most of the step's time at small
+    sizes. Such a kernel may slice and index its arguments but must not create
+    arrays (the compiler refuses it) or return them.
+    """
+    if NUMBA_ENABLED:
+        return _numba.njit(cache=True, nogil=True, _nrt=False)(func)
+    return func
+
+
+def direct_entry(dispatcher, *arg_types):
+    """The compiled function of `dispatcher` for C-contiguous arrays of `arg_types`.
+
+    Called directly it skips numba's dispatch (matching the arguments' types
+    against the compiled signatures: about a third of a streaming step at
+    small sizes), so the caller must pass exactly those types: C-contiguous
+    1-D arrays of the given dtypes. `dispatcher` itself when numba is off or
+    the compiled form cannot be had (a numba without ``entry_point``).
+    """
+    if not NUMBA_ENABLED:
+        return dispatcher
+    try:
+        sig = tuple(_numba.types.Array(_numba.from_dtype(np.dtype(t)), 1, "C")
+                    for t in arg_types)
+        dispatcher.compile(sig)                 # loads the cache when there is one
+        return dispatcher.overloads[sig].entry_point
+    except Exception:  # pragma: no cover - numba internals differ
+        return dispatcher
 
 
 def jit_inline(func):
@@ -348,19 +382,19 @@ def _shift_in(hist, v, nc, width):
 
 
 # -- views of the packed buffer ------------------------------------------------------
-@jit
+@jit_inline
 def _vec(mem, lay, i, n):
     o = lay[i]
     return mem[o:o + n]
 
 
-@jit
+@jit_inline
 def _mat(mem, lay, i, m, n):
     o = lay[i]
     return mem[o:o + m * n].reshape((m, n))
 
 
-@jit
+@jit_inline
 def _views(mem, lay):
     """Every array of the packed engine as a view, built once per call or run.
 
@@ -401,7 +435,7 @@ def _views(mem, lay):
             _vec(mem, lay, I_G, lt), S, R0, R1, R2, phi, mem[lay[I_G] + lt:lay[I_G] + 2 * lt])
 
 
-@jit
+@jit_inline
 def signals_status(z, y, ua):
     """0 if z, y and the applied output ua are finite and within the bound, else 1, 2, 3."""
     if not all_bounded(z):
@@ -524,20 +558,20 @@ def _step(V, mem, lay, z, y, ua):
     return _update(V, mem, lay, z, ua, phi)
 
 
-@jit
+@jit_nonrt
 def engine_step_z(mem, lay, z):
     """One step with y = z and the engine's own last output as the applied one."""
     V = _views(mem, lay)
     return _step(V, mem, lay, z, z, V[3])
 
 
-@jit
+@jit_nonrt
 def engine_step(mem, lay, z, y, ua):
     """One step with the regressor signal `y` and the applied output `ua` of k-1."""
     return _step(_views(mem, lay), mem, lay, z, y, ua)
 
 
-@jit
+@jit_nonrt
 def engine_update_phi(mem, lay, z, ua, phi):
     """The engine update with phi(k) from a regressor advanced in Python (inputs checked)."""
     return _update(_views(mem, lay), mem, lay, z, ua, phi)
@@ -547,6 +581,16 @@ def engine_update_phi(mem, lay, z, ua, phi):
 @jit
 def closed_loop_run(A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_prev, use_prev,
                     mem, lay, xs, ys, zs, us, uas, ths, phis):
+    """A whole closed-loop run (`_closed_loop`, with its work arrays made here)."""
+    return _closed_loop(A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_prev,
+                        use_prev, mem, lay, xs, ys, zs, us, uas, ths, phis,
+                        np.empty(C.shape[0]), np.zeros(lay[I_LY]), np.empty(B.shape[1]),
+                        np.empty(A.shape[0]))
+
+
+@jit_nonrt
+def _closed_loop(A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_prev, use_prev,
+                 mem, lay, xs, ys, zs, us, uas, ths, phis, z, yr, ua, xn):
     """A whole closed-loop run of a linear plant and the engine with a compiled regressor.
 
     Sample i: y = C x (+ V[i]), z = y - R[i]; the regressor signal
@@ -567,7 +611,8 @@ def closed_loop_run(A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_pre
     the last sample; otherwise the step status of sample `done` (1-3: a
     non-finite or out-of-bound input, nothing of sample `done` changed; 4-6:
     the engine diverged in it). A covariance-windup crossing (status 7) does
-    not stop the run; it stays marked in mem.
+    not stop the run; it stays marked in mem. z (p,), yr (ly,, zeros), ua
+    (m,) and xn (n,) are work arrays (this kernel allocates nothing).
     """
     n = A.shape[0]
     m = B.shape[1]
@@ -592,10 +637,6 @@ def closed_loop_run(A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_pre
     u = Vw[3]
     theta = Vw[0]
     phi = Vw[19]
-    z = np.empty(p)
-    yr = np.zeros(ly)
-    ua = np.empty(m)
-    xn = np.empty(n)
     for i in range(nsteps):
         for a in range(p):
             acc = 0.0

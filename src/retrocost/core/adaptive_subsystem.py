@@ -54,7 +54,17 @@ _ARRAY_SLOTS = _ENGINE_SLOTS[:-2]
 _DIVERGED_WHAT = {K.ST_U: ("output u", "u"), K.ST_THETA: ("theta", "theta"), K.ST_P: ("P", "P")}
 _F8 = np.dtype(np.float64)
 _ndarray = np.ndarray
-_engine_step_z = K.engine_step_z
+
+
+def _engine_step_z(mem, lay, z):
+    """`K.engine_step_z`; the first call binds its compiled function in its place.
+
+    Every caller passes C-contiguous float64 ``mem``, ``z`` and int64 ``lay``
+    (`AdaptiveSubsystem.step` checks z), so numba's dispatch can be skipped.
+    """
+    global _engine_step_z
+    _engine_step_z = K.direct_entry(K.engine_step_z, np.float64, np.int64, np.float64)
+    return _engine_step_z(mem, lay, z)
 
 
 _PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -310,6 +320,7 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
         self._ybuf = np.zeros(self.ly)
         self._uabuf = np.zeros(self.lu)
         self._zshape = (self.lz,)
+        self._z1 = self.lz == 1             # any (1,) array is contiguous for the kernel
         self._empty = np.zeros(0)
         self._build_memory()
 
@@ -529,6 +540,7 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
 
     def __setstate__(self, state):
         super().__setstate__(state)
+        self.__dict__.setdefault("_z1", self.lz == 1)      # pickles of earlier versions
         self._bind()
 
     # -- the target filter ------------------------------------------------
@@ -606,7 +618,8 @@ class AdaptiveSubsystem(StepSignals, StreamingBase):
         history and of u_f (e.g. `OnlineTargetFilter`'s start-up dither).
         """
         if self._fast and y is None and u_applied is None:
-            if type(z) is _ndarray and z.dtype is _F8 and z.shape == self._zshape:
+            if (type(z) is _ndarray and z.dtype is _F8 and z.shape == self._zshape
+                    and (self._z1 or z.flags.c_contiguous)):
                 status = _engine_step_z(self._mem, self._lay, z)
                 if status:
                     self._status(status, z, z, self._u)

@@ -76,7 +76,7 @@ def as_discrete_ss(sys, owner: str = "retrocost", name: str = "sys") -> Discrete
         if ct.isctime(sys, strict=True) or sys.dt is None:
             raise fail(owner, name, "a discrete-time system (dt != 0)", f"dt={sys.dt}")
         try:
-            ss = ct.ss(sys)
+            ss = sys if isinstance(sys, ct.StateSpace) else ct.ss(sys)
         except ValueError as exc:
             raise fail(owner, name, "a proper system", str(exc)) from None
         except ct.ControlMIMONotImplemented:
