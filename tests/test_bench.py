@@ -94,6 +94,7 @@ def test_limit_layout_and_pack():
 def test_limit_plain_python_gives_rcac_u(key, monkeypatch):
     """The uncompiled functions: the arithmetic itself, with or without numba."""
     monkeypatch.setattr(limit, "_update", limit.PLAIN_UPDATE)
+    monkeypatch.setattr(limit, "_run", limit.PLAIN_RUN)
     case = _case(key)
     r = case.command(150 if key.startswith("siso") else 60)
     u = _rcac_u(case, r)

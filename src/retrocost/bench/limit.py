@@ -16,21 +16,25 @@ z(k-1..k-nc); g(k)], Phi = I kron phi', filtered rows X = [Phi_f(k);
 sqrt(ru) Phi(k-1)] with t = [-(z - u_f); 0], P <- P / lam, then one exact
 rank-one update per row (g = P x summed column by column, s = 1 + x' g,
 theta <- theta - g (x' theta - t) / s, P[a, b] -= g[a] g[b] / s on full rows,
-so P stays exactly symmetric), u = Phi(k) theta. The rows are built from the
+so P stays exactly symmetric), u = Phi(k) theta. The RLS step is the engine's
+own function (`core._kernels._rls_rows`): the limit is a bar for everything
+the engine does around it, not a different RLS. The rows are built from the
 history of phi rather than of Phi (the same numbers: the skipped terms are
 exact zeros). tests/test_bench.py checks that u equals `RCAC`'s to rounding.
 
-The functions are plain Python until `compiled()` compiles them with numba
-(imported only then); without numba the bench leaves the limit out rather
-than timing the plain-Python form.
+The functions are plain Python until `compiled()` compiles them with numba;
+without numba the bench leaves the limit out rather than timing the
+plain-Python form.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..core._kernels import _rls_rows
+
 __all__ = ["pack", "layout", "limit_step", "stepper", "limit_run", "compiled", "available",
-           "HEADER", "PLAIN_UPDATE"]
+           "HEADER", "PLAIN_UPDATE", "PLAIN_RUN"]
 
 #: Slots at the start of the state: nc, lu, lz, nf, integrator, lam, sqrt(ru), rows.
 HEADER = 8
@@ -42,7 +46,7 @@ def layout(nc: int, lu: int, lz: int, nf: int, integrator: bool, rows: int) -> d
     lt = lu * lphi
     sizes = [("Nf", nf * lz * lu), ("theta", lt), ("P", lt * lt), ("phi", lphi),
              ("phi_hist", nf * lphi), ("u_hist", nf * lu), ("u", lu), ("z_prev", lz),
-             ("X", rows * lt), ("t", rows), ("g", lt)]
+             ("X", rows * lt), ("t", rows), ("g", 2 * lt)]
     out, o = {}, HEADER
     for name, n in sizes:
         out[name] = (o, n)
@@ -122,7 +126,7 @@ def _update(s, z):
     o += rows * lt
     t = s[o:o + rows]
     o += rows
-    g = s[o:o + lt]
+    g = s[o:o + 2 * lt]
     # filter histories: shift in phi(k-1) and u(k-1)
     for i in range(nf - 1, 0, -1):
         for c in range(lphi):
@@ -153,31 +157,10 @@ def _update(s, z):
         t[lz + r] = 0.0
         for c in range(lphi):
             X[lz + r, r * lphi + c] = sru * ph[0, c]
-    # P <- P / lam, then one exact rank-one update per row
-    if lam != 1.0:
-        inv_lam = 1.0 / lam
-        for a in range(lt):
-            for b in range(lt):
-                P[a, b] *= inv_lam
-    for r in range(rows):
-        for a in range(lt):
-            g[a] = 0.0
-        for b in range(lt):
-            xb = X[r, b]
-            for a in range(lt):
-                g[a] += P[b, a] * xb
-        sv = 1.0
-        e = -t[r]
-        for a in range(lt):
-            sv += X[r, a] * g[a]
-            e += X[r, a] * theta[a]
-        cf = e / sv
-        inv_s = 1.0 / sv
-        for a in range(lt):
-            ga = g[a]
-            theta[a] -= ga * cf
-            for b in range(lt):
-                P[a, b] -= ga * g[b] * inv_s
+    # P <- P / lam, then one exact rank-one update per row: the engine's own
+    # RLS step (`core._kernels._rls_rows`), so the limit is a bar for everything
+    # around it, never a different RLS arithmetic
+    _rls_rows(theta, P, X, t, rows, lam, 0.0, g[:lt], g[lt:])
     # phi(k): shift in u(k-1), z(k-1) and the integrator; u(k) = Phi(k) theta
     for i in range(nc - 1, 0, -1):
         for b in range(lu):
@@ -270,6 +253,9 @@ def _run(s, A, B, C, R, Z, U, x, xn, z):
         for a in range(n):
             x[a] = xn[a]
 
+
+#: the plain-Python loop of `limit_run` (`compiled` rebinds ``_run``).
+PLAIN_RUN = _run
 
 _COMPILED = None
 
