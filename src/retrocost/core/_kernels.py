@@ -186,7 +186,10 @@ def _rls_rows(theta, P, X, t, nrows, lam, trace_max, g1, g2):
     accumulates g = P x of the next row (the same sums in the same order as a
     separate pass, so the result does not depend on this fusion), and the
     first g is accumulated while P is divided by lam_k. `g1`, `g2` (n,) are
-    work arrays (g of this row and of the next). Returns lam_k.
+    work arrays (g of this row and of the next). Returns (lam_k, trace of the
+    new P), the trace summed over the diagonal in order as the last pass
+    writes it (the engine's health check needs it; a separate pass would read
+    the diagonal of a P that no longer fits the L1 cache).
     """
     n = theta.shape[0]
     lam_k = lam
@@ -199,8 +202,9 @@ def _rls_rows(theta, P, X, t, nrows, lam, trace_max, g1, g2):
     if nrows == 0:
         if lam_k != 1.0:
             _scale(P, 1.0 / lam_k)
-        return lam_k
+        return lam_k, _trace(P)
     _scale_then_g(P, 1.0 / lam_k, lam_k != 1.0, X, g1)
+    tr = 0.0
     for j in range(nrows):
         gj = g1 if j % 2 == 0 else g2      # P x_j; the other one receives P x_{j+1}
         gn = g2 if j % 2 == 0 else g1
@@ -215,8 +219,17 @@ def _rls_rows(theta, P, X, t, nrows, lam, trace_max, g1, g2):
         if j + 1 < nrows:
             _downdate_then_g(P, gj, 1.0 / s, X, j + 1, gn)
         else:
-            _downdate(P, gj, 1.0 / s)
-    return lam_k
+            tr = _downdate(P, gj, 1.0 / s)
+    return lam_k, tr
+
+
+@jit_inline
+def _trace(P):
+    """sum_a P[a, a], a = 0, 1, ... in order."""
+    tr = 0.0
+    for a in range(P.shape[0]):
+        tr += P[a, a]
+    return tr
 
 
 @jit_inline
@@ -245,12 +258,15 @@ def _scale_then_g(P, f, scale, X, g):
 
 @jit_inline
 def _downdate(P, g, inv_s):
-    """P[b, a] -= (g[b] g[a]) inv_s, by full rows (exactly symmetric)."""
+    """P[b, a] -= (g[b] g[a]) inv_s, by full rows (exactly symmetric); returns trace(P)."""
     n = P.shape[0]
+    tr = 0.0
     for b in range(n):
         gb = g[b]
         for a in range(n):
             P[b, a] -= gb * g[a] * inv_s
+        tr += P[b, b]
+    return tr
 
 
 #: P sizes from which `_downdate_then_g` takes four rows of P per pass
@@ -524,6 +540,8 @@ def _update(V, mem, lay, z, ua, phi):
                 acc += Nf[i, a, b] * ua_hist[i, b]
         u_f[a] = acc
     lam_k = 1.0
+    tr = 0.0
+    have_tr = False             # trace(P): from the RLS step, or summed below
     if k >= mem[lay[I_HOLD]]:
         rz = int(mem[lay[I_RZ]])
         ru = int(mem[lay[I_RU]])
@@ -532,40 +550,46 @@ def _update(V, mem, lay, z, ua, phi):
             for a in range(lz):
                 acc -= Sz[r, a] * (z[a] - u_f[a])
             t[r] = acc
+            w = Sz[r, 0]                # X[r] = sum_a Sz[r, a] Phi_f[a], summed from 0.0
             for c in range(lt):
-                X[r, c] = 0.0
-            for a in range(lz):
+                X[r, c] = 0.0 + w * Phi_f[0, c]
+            for a in range(1, lz):
                 w = Sz[r, a]
                 for c in range(lt):
                     X[r, c] += w * Phi_f[a, c]
         for r in range(ru):
             t[rz + r] = 0.0
+            w = Su[r, 0]
             for c in range(lt):
-                X[rz + r, c] = 0.0
-            for a in range(lu):
+                X[rz + r, c] = 0.0 + w * Phi_hist[0, 0, c]
+            for a in range(1, lu):
                 w = Su[r, a]
                 for c in range(lt):
                     X[rz + r, c] += w * Phi_hist[0, a, c]
-        lam_k = _rls_rows(theta, P, X, t, rz + ru, mem[lay[I_LAM]], mem[lay[I_TMAX]], g, g2)
+        lam_k, tr = _rls_rows(theta, P, X, t, rz + ru, mem[lay[I_LAM]], mem[lay[I_TMAX]], g,
+                              g2)
+        have_tr = True
     for a in range(lz):
         acc = z[a] - u_f[a]
         for c in range(lt):
             acc += Phi_f[a, c] * theta[c]
         zhat[a] = acc
-    structured_regressor(phi, S, Phi)
+    # Phi(k) from phi(k) and S (as `structured_regressor`), and u(k) = Phi(k) theta
     for a in range(lu):
         acc = 0.0
         for c in range(lt):
-            acc += Phi[a, c] * theta[c]
+            idx = S[a, c]
+            v = phi[idx] if idx >= 0 else 0.0
+            Phi[a, c] = v
+            acc += v * theta[c]
         u[a] = acc
     # health: the engine's own output and state
     if not all_bounded(u):
         return ST_U
     if not all_bounded(theta):
         return ST_THETA
-    tr = 0.0
-    for a in range(lt):
-        tr += P[a, a]
+    if not have_tr:
+        tr = _trace(P)
     if not abs(tr) <= _BOUND:
         return ST_P
     mem[lay[I_K]] = k + 1.0
