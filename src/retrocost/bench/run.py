@@ -144,7 +144,7 @@ def _sizes(quick: bool) -> dict:
     """Samples per timed call (divided by a case's `_scale`) and rounds."""
     if quick:
         return dict(stream=600, run=3000, batch_runs=4, batch_steps=600, rounds=3)
-    return dict(stream=4000, run=20000, batch_runs=32, batch_steps=2000, rounds=7)
+    return dict(stream=4000, run=20000, batch_runs=32, batch_steps=2000, rounds=12)
 
 
 def _scale(case) -> int:

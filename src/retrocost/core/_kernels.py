@@ -280,8 +280,8 @@ def _downdate_then_g(P, g, inv_s, X, j, gn):
     From n = `_BLOCK_FROM` on, four rows of P are downdated in one pass over
     the columns and their terms added to gn[a] one after the other: the same
     products and the same sums in the same order as row by row (bit for bit),
-    with a quarter of the loads and stores of gn (8-16 % faster at n = 36-144
-    with 4-8 rows; slower below).
+    with a quarter of the loads and stores of gn (6-16 % faster at n = 36-144
+    with 2-8 rows; slower below).
     """
     n = P.shape[0]
     for a in range(n):
