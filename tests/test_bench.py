@@ -116,6 +116,13 @@ def test_compiled_limit_gives_rcac_u(key):
     step, whole = limit.compiled()
     assert _rel(cases.limit_stream(case, r, step), u) < 1e-10
     assert _rel(cases.limit_whole_run(case, r, whole), u) < 1e-10
+    # the streaming limit as the bench times it: a fresh u per call, not a view of the state
+    stepper = limit.stepper(case.limit_state())
+    A, B, C = case.matrices()
+    assert _rel(cases.plant_loop(A, B, C, stepper, r), u) < 1e-10
+    z = np.zeros(case.Nf().shape[1])
+    first = stepper(z)
+    assert stepper(z) is not first and np.shares_memory(first, stepper(z)) is False
 
 
 @pytest.mark.parametrize("name", list(cases.CONTROL_CASES))

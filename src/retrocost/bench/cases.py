@@ -220,7 +220,9 @@ def check_control_case(case: ControlCase, nsteps: int = 300, nruns: int = 3) -> 
     out["check_batch_rel_error"] = max(_rel(batch.u[b], u_stream) for b in range(nruns))
     kernels = limit.compiled()
     if kernels is not None:
-        out["check_limit_step_rel_error"] = _rel(limit_stream(case, r, kernels[0]), u_stream)
+        # the streaming limit as the bench times it (`limit.stepper`)
+        out["check_limit_step_rel_error"] = _rel(
+            plant_loop(*ABC, limit.stepper(case.limit_state()), r), u_stream)
         out["check_limit_rel_error"] = _rel(limit_whole_run(case, r, kernels[1]), u_stream)
     bounds = {"check_rel_error": 1e-8, "check_simulate_rel_error": 1e-12,
               "check_batch_rel_error": 1e-12, "check_limit_step_rel_error": 1e-10,
