@@ -39,8 +39,8 @@ import numpy as np
 
 from ..errors import DIVERGENCE_BOUND
 
-__all__ = ["NUMBA_ENABLED", "jit", "jit_nonrt", "direct_entry", "all_finite", "all_bounded", "first_bad_row",
-           "rls_rows_update",
+__all__ = ["NUMBA_ENABLED", "jit", "jit_nonrt", "direct_entry", "all_finite", "all_bounded",
+           "first_bad_row", "rls_rows_update",
            "filter_history", "structured_regressor", "dense_phi", "engine_step_z",
            "engine_step", "engine_update_phi", "signals_status", "closed_loop_run",
            "closed_loop_batch"]
@@ -574,14 +574,11 @@ def _update(V, mem, lay, z, ua, phi):
         for c in range(lt):
             acc += Phi_f[a, c] * theta[c]
         zhat[a] = acc
-    # Phi(k) from phi(k) and S (as `structured_regressor`), and u(k) = Phi(k) theta
+    structured_regressor(phi, S, Phi)
     for a in range(lu):
         acc = 0.0
         for c in range(lt):
-            idx = S[a, c]
-            v = phi[idx] if idx >= 0 else 0.0
-            Phi[a, c] = v
-            acc += v * theta[c]
+            acc += Phi[a, c] * theta[c]
         u[a] = acc
     # health: the engine's own output and state
     if not all_bounded(u):
@@ -675,7 +672,7 @@ def _closed_loop(A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_prev, 
     the last sample; otherwise the step status of sample `done` (1-3: a
     non-finite or out-of-bound input, nothing of sample `done` changed; 4-6:
     the engine diverged in it). A covariance-windup crossing (status 7) does
-    not stop the run; it stays marked in mem. z (p,), yr (ly,, zeros), ua
+    not stop the run; it stays marked in mem. z (p,), yr (ly,; zeros), ua
     (m,) and xn (n,) are work arrays (this kernel allocates nothing).
     """
     n = A.shape[0]
