@@ -15,6 +15,7 @@ import pytest
 
 import retrocost as rc
 from retrocost.core import DenseRegressor, PIDRegressor
+from retrocost.core._kernels import shaped
 from retrocost.core.adaptive_subsystem import WINDUP_FACTOR
 from retrocost.errors import DIVERGENCE_BOUND, DivergenceError
 
@@ -285,3 +286,38 @@ def test_step_takes_strided_and_single_sample_views_like_copies(rng):
         ro = np.broadcast_to(np.float64(v), (1,))       # read-only, stride 0
         np.testing.assert_array_equal(c.step(strided if v > 0 else ro), d.step(np.array([v])))
     np.testing.assert_array_equal(c.P, d.P)
+
+
+def _views_of(buf, lay, o, m, n, a, b, c):
+    M = shaped(buf[o:o + m * n], (m, n))
+    T = shaped(buf[o:o + a * b * c], (a, b, c))
+    S = shaped(lay[1:1 + m * n], (m, n))
+    E = shaped(buf[0:0], (0, n))
+    M[m - 1, n - 1] = -1.0              # a view: the write lands in buf
+    return M.sum(), T[a - 1, b - 1, c - 1], T.strides[0], T.strides[1], M.strides[0], \
+        S[m - 1, 0], E.shape[0], E.shape[1]
+
+
+def _bad_view(buf, m, n):
+    return shaped(buf[0:m * n - 1], (m, n)).shape[0]
+
+
+def test_shaped_views_match_reshape_and_write_through():
+    """The engine's views of its buffer (`_kernels.shaped`) equal reshape's, compiled or not."""
+    from retrocost.core import _kernels as K
+    if K.NUMBA_ENABLED:        # compiled here, not cached: the test sees today's intrinsic
+        import numba
+        views, bad = (numba.njit(_nrt=False)(f) for f in (_views_of, _bad_view))
+    else:
+        views, bad = _views_of, _bad_view
+    buf = np.arange(100.0)
+    lay = np.arange(50, dtype=np.int64)
+    ref = buf.copy()
+    out = views(buf, lay, 7, 3, 5, 2, 3, 4)
+    ref_M = ref[7:22].reshape(3, 5)
+    ref_M[2, 4] = -1.0
+    assert out == (ref_M.sum(), ref[7:31].reshape(2, 3, 4)[1, 2, 3], 96, 32, 40,
+                   lay[1:16].reshape(3, 5)[2, 0], 0, 5)
+    assert buf[21] == -1.0 and np.array_equal(buf, ref)
+    with pytest.raises(ValueError):
+        bad(buf, 3, 5)

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core._kernels import _rls_rows
+from ..core._kernels import _rls_rows, shaped
 
 __all__ = ["pack", "layout", "limit_step", "stepper", "limit_run", "compiled", "available",
            "HEADER", "PLAIN_UPDATE", "PLAIN_RUN"]
@@ -92,7 +92,8 @@ def _update(s, z):
     """One step on the packed state `s` with z(k) (lz,); u(k) is left in s.
 
     Returns the offset of u(k) in `s`. The blocks are taken as views of `s`
-    (no copy), so the loops index arrays with non-negative loop counters.
+    (no copy; `shaped`, as the engine's), so the loops index arrays with
+    non-negative loop counters.
     """
     nc = int(s[0])
     lu = int(s[1])
@@ -105,24 +106,24 @@ def _update(s, z):
     lphi = nc * (lu + lz) + (lz if integ else 0)
     lt = lu * lphi
     o = HEADER
-    Nf = s[o:o + nf * lz * lu].reshape((nf, lz, lu))
+    Nf = shaped(s[o:o + nf * lz * lu], (nf, lz, lu))
     o += nf * lz * lu
     theta = s[o:o + lt]
     o += lt
-    P = s[o:o + lt * lt].reshape((lt, lt))
+    P = shaped(s[o:o + lt * lt], (lt, lt))
     o += lt * lt
     phi = s[o:o + lphi]
     o += lphi
-    ph = s[o:o + nf * lphi].reshape((nf, lphi))
+    ph = shaped(s[o:o + nf * lphi], (nf, lphi))
     o += nf * lphi
-    uh = s[o:o + nf * lu].reshape((nf, lu))
+    uh = shaped(s[o:o + nf * lu], (nf, lu))
     o += nf * lu
     ou = o
     u = s[o:o + lu]
     o += lu
     zp = s[o:o + lz]
     o += lz
-    X = s[o:o + rows * lt].reshape((rows, lt))
+    X = shaped(s[o:o + rows * lt], (rows, lt))
     o += rows * lt
     t = s[o:o + rows]
     o += rows

@@ -109,6 +109,65 @@ def jit_inline(func):
     return func
 
 
+def _shaped_intrinsic():
+    """numba intrinsic ``shaped(a, shape)``: `a` (1-D, C-contiguous) seen with `shape`.
+
+    The view numba's ``a.reshape(shape)`` makes, built in place: its reshape
+    calls a C helper that works out the strides of any layout (about 36 ns a
+    view here, about half a microsecond for the dozen views a streaming engine
+    step takes of its packed buffer), where a C-contiguous view needs only the
+    products of the trailing dimensions. Raises ValueError (as reshape) if the
+    sizes differ.
+    """
+    from numba.core import cgutils, types
+    from numba.core.imputils import impl_ret_borrowed
+    from numba.extending import intrinsic
+    from numba.np.arrayobj import make_array, populate_array
+
+    @intrinsic
+    def shaped(typingctx, a, shape):
+        if not (isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C"
+                and isinstance(shape, types.UniTuple)
+                and isinstance(shape.dtype, types.Integer)):
+            return None
+        nd = shape.count
+        retty = a.copy(ndim=nd, layout="C")
+
+        def codegen(context, builder, sig, args):
+            ary = make_array(sig.args[0])(context, builder, args[0])
+            dims = [context.cast(builder, builder.extract_value(args[1], i), shape.dtype,
+                                 types.intp) for i in range(nd)]
+            strides = [ary.itemsize] * nd
+            size = context.get_constant(types.intp, 1)
+            for i in range(nd - 1, -1, -1):
+                strides[i] = builder.mul(size, ary.itemsize)
+                size = builder.mul(size, dims[i])
+            with cgutils.if_unlikely(builder, builder.icmp_signed("!=", size, ary.nitems)):
+                context.call_conv.return_user_exc(
+                    builder, ValueError, ("view shape does not match the array size",))
+            out = make_array(retty)(context, builder)
+            populate_array(out, data=ary.data, shape=dims, strides=strides,
+                           itemsize=ary.itemsize, meminfo=ary.meminfo, parent=ary.parent)
+            return impl_ret_borrowed(context, builder, retty, out._getvalue())
+        return retty(a, shape), codegen
+    return shaped
+
+
+_view = _shaped_intrinsic() if NUMBA_ENABLED else None
+
+
+@jit_inline
+def shaped(a, shape):
+    """`a` (1-D, C-contiguous) seen with `shape` (a tuple of ints), as ``a.reshape(shape)``.
+
+    Compiled, the view is built in place (`_shaped_intrinsic`) without numba's
+    stride helper; without numba it is the reshape itself.
+    """
+    if _view is None:
+        return a.reshape(shape)
+    return _view(a, shape)
+
+
 # -- the integer layout `lay` (indices) --------------------------------------------
 # sizes
 I_LT, I_LU, I_LZ, I_LY, I_NF, I_NSTATE = range(6)
@@ -447,7 +506,7 @@ def _vec(mem, lay, i, n):
 @jit_inline
 def _mat(mem, lay, i, m, n):
     o = lay[i]
-    return mem[o:o + m * n].reshape((m, n))
+    return shaped(mem[o:o + m * n], (m, n))
 
 
 @jit_inline
@@ -461,10 +520,10 @@ def _views(mem, lay):
     """
     lt, lu, lz, ly, nf = lay[I_LT], lay[I_LU], lay[I_LZ], lay[I_LY], lay[I_NF]
     o = lay[I_PHIH]
-    Phi_hist = mem[o:o + nf * lu * lt].reshape((nf, lu, lt))
+    Phi_hist = shaped(mem[o:o + nf * lu * lt], (nf, lu, lt))
     o = lay[I_NFN]
-    Nf = mem[o:o + nf * lz * lu].reshape((nf, lz, lu))
-    S = lay[I_SMAP:I_SMAP + lu * lt].reshape((lu, lt))
+    Nf = shaped(mem[o:o + nf * lz * lu], (nf, lz, lu))
+    S = shaped(lay[I_SMAP:I_SMAP + lu * lt], (lu, lt))
     kind = lay[I_RKIND]
     if kind == REG_DENSE:
         nc = lay[I_RP0]
@@ -478,8 +537,8 @@ def _views(mem, lay):
         R2 = mem[0:0]
         phi = _vec(mem, lay, I_RA2, lay[I_LPHI])
     else:
-        R0 = mem[0:0].reshape((0, 0))
-        R1 = mem[0:0].reshape((0, 0))
+        R0 = shaped(mem[0:0], (0, 0))
+        R1 = shaped(mem[0:0], (0, 0))
         R2 = mem[0:0]
         phi = mem[0:0]
     return (_vec(mem, lay, I_THETA, lt), _mat(mem, lay, I_P, lt, lt),
