@@ -252,6 +252,49 @@ def test_numba_flag_follows_the_environment():
             assert _kernels.NUMBA_ENABLED
 
 
+FUSED_CASES = {           # ltheta >= 16 and lam = 1: the run carries its pass over P
+    "siso-nc20-one-row": (systems.mp_siso, lambda: rc.RCAC(
+        20, rc.markov_parameters(systems.mp_siso(), 2), integrator=True)),
+    "siso-nc12-Ru-two-rows-hold": (systems.nmp_siso, lambda: rc.RCAC(
+        12, [1.0, -1.2, 0.3], Rtheta=10.0, Ru=0.1, hold=9)),
+    "mimo-Rz-full-Ru": (systems.mimo_2x2, lambda: rc.RCAC(
+        3, rc.markov_parameters(systems.mimo_2x2(), 2), integrator=True,
+        Rz=np.array([[2.0, 0.5], [0.5, 1.0]]), Ru=0.05 * np.eye(2))),
+}
+
+
+@pytest.mark.parametrize("case", list(FUSED_CASES))
+def test_whole_run_equals_its_samples_run_one_at_a_time_bit_for_bit(rng, case):
+    """The run's pass over P carried from step to step changes no bit.
+
+    Independent of the plant arithmetic: the same kernel run once over the
+    record and once per sample (a run of one sample carries nothing over),
+    on the same plant state. u, the records and the packed state must match
+    exactly; ltheta >= 16 and lam = 1 make the whole run carry its pass.
+    """
+    from retrocost.core import _kernels as K
+    from retrocost.core._fastpath import run_engine_loop
+    plant, make = FUSED_CASES[case]
+    G = plant()
+    A, B, C = (np.ascontiguousarray(M, dtype=float) for M in (G.A, G.B, G.C))
+    n, m, p = A.shape[0], B.shape[1], C.shape[0]
+    R = np.repeat(rng.standard_normal((5, p)), 60, axis=0)
+    c1, c2 = make(), make()
+    assert c1.ltheta >= K._FUSE_FROM
+    args = (np.zeros((n, 0)), np.zeros((0, 0)), np.zeros((0, p)))
+    lim = (np.zeros(m), np.zeros(m), False)
+    x1, ua1 = np.zeros(n), np.zeros(m)
+    done, status, whole = run_engine_loop(c1, A, B, C, *args, R, x1, *lim, ua1, False)
+    assert (done, status) == (len(R), 0)
+    x2, ua2 = np.zeros(n), np.zeros(m)
+    parts = [run_engine_loop(c2, A, B, C, *args, R[i:i + 1], x2, *lim, ua2, False)[2]
+             for i in range(len(R))]
+    for key in ("u", "z", "theta"):
+        assert np.array_equal(whole[key], np.concatenate([q[key] for q in parts])), key
+    assert np.array_equal(c1._mem[:c1._nstate], c2._mem[:c2._nstate])
+    assert np.array_equal(x1, x2)
+
+
 def test_rls_rows_update_is_the_exact_rls_step(rng):
     """rls_rows_update (used by AdaptivePID, TwoStepRCAC, model refinement): one block step."""
     from retrocost.core import _kernels as K

@@ -17,8 +17,10 @@ sqrt(ru) Phi(k-1)] with t = [-(z - u_f); 0], P <- P / lam, then one exact
 rank-one update per row (g = P x summed column by column, s = 1 + x' g,
 theta <- theta - g (x' theta - t) / s, P[a, b] -= g[a] g[b] / s on full rows,
 so P stays exactly symmetric), u = Phi(k) theta. The RLS step is the engine's
-own function (`core._kernels._rls_rows`): the limit is a bar for everything
-the engine does around it, not a different RLS. The rows are built from the
+own function (`core._kernels._rls_rows_next`), and the whole run carries its
+last pass over P into the next step where the engine's does (lam = 1,
+ltheta >= 16): the limit is a bar for everything the engine does around
+the RLS, not a different RLS. The rows are built from the
 history of phi rather than of Phi (the same numbers: the skipped terms are
 exact zeros). tests/test_bench.py checks that u equals `RCAC`'s to rounding.
 
@@ -31,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core._kernels import _rls_rows, shaped
+from ..core._kernels import _FUSE_FROM, _rls_rows_next, shaped
 
 __all__ = ["pack", "layout", "limit_step", "stepper", "limit_run", "compiled", "available",
            "HEADER", "PLAIN_UPDATE", "PLAIN_RUN"]
@@ -46,7 +48,7 @@ def layout(nc: int, lu: int, lz: int, nf: int, integrator: bool, rows: int) -> d
     lt = lu * lphi
     sizes = [("Nf", nf * lz * lu), ("theta", lt), ("P", lt * lt), ("phi", lphi),
              ("phi_hist", nf * lphi), ("u_hist", nf * lu), ("u", lu), ("z_prev", lz),
-             ("X", rows * lt), ("t", rows), ("g", 2 * lt)]
+             ("X", rows * lt), ("t", rows), ("g", 2 * lt), ("x_next", lt)]
     out, o = {}, HEADER
     for name, n in sizes:
         out[name] = (o, n)
@@ -88,10 +90,13 @@ def pack(nc: int, Nf, *, integrator: bool = False, Rtheta: float = 1.0, Ru: floa
     return s
 
 
-def _update(s, z):
+def _update(s, z, ready=False, fuse=False):
     """One step on the packed state `s` with z(k) (lz,); u(k) is left in s.
 
-    Returns the offset of u(k) in `s`. The blocks are taken as views of `s`
+    With `fuse` (whole runs, lam = 1) the last pass over P also leaves the
+    next step's g = P x_0, and that step is called with `ready` (the engine's
+    `core._kernels._rls_rows_next`, the same numbers). Returns the offset of
+    u(k) in `s`. The blocks are taken as views of `s`
     (no copy; `shaped`, as the engine's), so the loops index arrays with
     non-negative loop counters.
     """
@@ -128,6 +133,8 @@ def _update(s, z):
     t = s[o:o + rows]
     o += rows
     g = s[o:o + 2 * lt]
+    o += 2 * lt
+    xn = shaped(s[o:o + (lt if fuse else 0)], (1 if fuse else 0, lt))
     # filter histories: shift in phi(k-1) and u(k-1)
     for i in range(nf - 1, 0, -1):
         for c in range(lphi):
@@ -158,11 +165,7 @@ def _update(s, z):
         t[lz + r] = 0.0
         for c in range(lphi):
             X[lz + r, r * lphi + c] = sru * ph[0, c]
-    # P <- P / lam, then one exact rank-one update per row: the engine's own
-    # RLS step (`core._kernels._rls_rows`), so the limit is a bar for everything
-    # around it, never a different RLS arithmetic
-    _rls_rows(theta, P, X, t, rows, lam, 0.0, g[:lt], g[lt:])
-    # phi(k): shift in u(k-1), z(k-1) and the integrator; u(k) = Phi(k) theta
+    # phi(k): shift in u(k-1), z(k-1) and the integrator
     for i in range(nc - 1, 0, -1):
         for b in range(lu):
             phi[i * lu + b] = phi[(i - 1) * lu + b]
@@ -176,6 +179,19 @@ def _update(s, z):
     if integ:
         for a in range(lz):
             phi[nc * (lu + lz) + a] += zp[a]
+    if fuse:        # the next step's first row: sum_i N_i[0] [phi(k), phi(k-1), ...]
+        for b in range(lu):
+            for c in range(lphi):
+                acc = 0.0
+                acc += Nf[0, 0, b] * phi[c]
+                for i in range(1, nf):
+                    acc += Nf[i, 0, b] * ph[i - 1, c]
+                xn[0, b * lphi + c] = acc
+    # P <- P / lam, then one exact rank-one update per row: the engine's own
+    # RLS step (`core._kernels._rls_rows_next`), so the limit is a bar for
+    # everything around it, never a different RLS arithmetic
+    _rls_rows_next(theta, P, X, t, rows, lam, 0.0, g[:lt], g[lt:], ready, xn)
+    # u(k) = Phi(k) theta
     for a in range(lz):
         zp[a] = z[a]
     for b in range(lu):
@@ -233,6 +249,9 @@ def _run(s, A, B, C, R, Z, U, x, xn, z):
     n = A.shape[0]
     m = B.shape[1]
     p = C.shape[0]
+    nc, lu, lz = int(s[0]), int(s[1]), int(s[2])
+    lt = lu * (nc * (lu + lz) + (lz if s[4] != 0.0 else 0))
+    fuse = s[5] == 1.0 and lt >= _FUSE_FROM     # as the engine's whole run
     for i in range(R.shape[0]):
         for a in range(p):
             acc = 0.0
@@ -240,7 +259,7 @@ def _run(s, A, B, C, R, Z, U, x, xn, z):
                 acc += C[a, b] * x[b]
             z[a] = acc - R[i, a]
             Z[i, a] = z[a]
-        ou = _update(s, z)
+        ou = _update(s, z, fuse and i > 0, fuse)
         for b in range(m):
             U[i, b] = s[ou + b]
         for a in range(n):

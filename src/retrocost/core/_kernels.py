@@ -230,6 +230,12 @@ def first_bad_row(rows, bound):
 # -- exact recursive least squares ---------------------------------------------------
 @jit_inline
 def _rls_rows(theta, P, X, t, nrows, lam, trace_max, g1, g2):
+    """Exact RLS step on the first `nrows` unit-weight rows of X, t (`_rls_rows_next`)."""
+    return _rls_rows_next(theta, P, X, t, nrows, lam, trace_max, g1, g2, False, X[:0])
+
+
+@jit_inline
+def _rls_rows_next(theta, P, X, t, nrows, lam, trace_max, g1, g2, ready, x_next):
     """Exact RLS step on the first `nrows` unit-weight rows of X, t.
 
     The forgetting factor used is lam_k = lam, or, when ``trace_max > 0``, the
@@ -249,6 +255,14 @@ def _rls_rows(theta, P, X, t, nrows, lam, trace_max, g1, g2):
     new P), the trace summed over the diagonal in order as the last pass
     writes it (the engine's health check needs it; a separate pass would read
     the diagonal of a P that no longer fits the L1 cache).
+
+    Across steps (a whole run with lam = 1 and constant forgetting, where
+    nothing scales P between steps): when `x_next` (1, n) holds the first row
+    of the *next* step, the last downdate pass also accumulates its g = P x
+    into `g1`, and that next step, called with ``ready=True``, starts from it
+    instead of a pass of its own over P: one pass over P per step and row
+    instead of two, with the same sums in the same order (bit for bit).
+    `ready` requires ``lam_k == 1`` (nothing to scale).
     """
     n = theta.shape[0]
     lam_k = lam
@@ -262,7 +276,8 @@ def _rls_rows(theta, P, X, t, nrows, lam, trace_max, g1, g2):
         if lam_k != 1.0:
             _scale(P, 1.0 / lam_k)
         return lam_k, _trace(P)
-    _scale_then_g(P, 1.0 / lam_k, lam_k != 1.0, X, g1)
+    if not ready:
+        _scale_then_g(P, 1.0 / lam_k, lam_k != 1.0, X, g1)
     tr = 0.0
     for j in range(nrows):
         gj = g1 if j % 2 == 0 else g2      # P x_j; the other one receives P x_{j+1}
@@ -277,6 +292,11 @@ def _rls_rows(theta, P, X, t, nrows, lam, trace_max, g1, g2):
             theta[a] -= gj[a] * c
         if j + 1 < nrows:
             _downdate_then_g(P, gj, 1.0 / s, X, j + 1, gn)
+        elif x_next.shape[0] > 0:
+            tr = _downdate_then_g(P, gj, 1.0 / s, x_next, 0, gn)
+            if j % 2 == 0:                  # the next step's g belongs in g1
+                for a in range(n):
+                    g1[a] = gn[a]
         else:
             tr = _downdate(P, gj, 1.0 / s)
     return lam_k, tr
@@ -331,20 +351,27 @@ def _downdate(P, g, inv_s):
 #: P sizes from which `_downdate_then_g` takes four rows of P per pass
 _BLOCK_FROM = 16
 
+#: P sizes from which a whole run carries its last pass over P into the next step
+#: (`_closed_loop`): 16 % less time per step at ltheta = 65; below 16 the
+#: downdate goes row by row anyway and building the next row only adds work
+_FUSE_FROM = 16
+
 
 @jit_inline
 def _downdate_then_g(P, g, inv_s, X, j, gn):
-    """`_downdate`, accumulating gn = P x_j of the downdated P row by row.
+    """`_downdate`, accumulating gn = P x_j of the downdated P row by row; returns trace(P).
 
     From n = `_BLOCK_FROM` on, four rows of P are downdated in one pass over
     the columns and their terms added to gn[a] one after the other: the same
     products and the same sums in the same order as row by row (bit for bit),
     with a quarter of the loads and stores of gn (6-16 % faster at n = 36-144
-    with 2-8 rows; slower below).
+    with 2-8 rows; slower below). The trace is summed in order of the
+    diagonal, as `_downdate` sums it.
     """
     n = P.shape[0]
     for a in range(n):
         gn[a] = 0.0
+    tr = 0.0
     b = 0
     if n >= _BLOCK_FROM:
         while b + 4 <= n:
@@ -372,6 +399,10 @@ def _downdate_then_g(P, g, inv_s, X, j, gn):
                 acc += p2 * x2
                 acc += p3 * x3
                 gn[a] = acc
+            tr += P[b, b]
+            tr += P[b + 1, b + 1]
+            tr += P[b + 2, b + 2]
+            tr += P[b + 3, b + 3]
             b += 4
     while b < n:
         gb = g[b]
@@ -380,7 +411,9 @@ def _downdate_then_g(P, g, inv_s, X, j, gn):
             P[b, a] -= gb * g[a] * inv_s
         for a in range(n):
             gn[a] += P[b, a] * xb
+        tr += P[b, b]
         b += 1
+    return tr
 
 
 @jit
@@ -564,18 +597,55 @@ def signals_status(z, y, ua):
 
 # -- one engine step ------------------------------------------------------------------
 @jit_inline
-def _update(V, mem, lay, z, ua, phi):
+def _next_row(Nf, Phi, Phi_hist, Sz, xn):
+    """xn[0] = the first row of the next step's X, Sz[0] Phi_f(k+1); xn[1] is work.
+
+    Phi_f(k+1) = N_1 Phi(k) + sum_{i >= 2} N_i Phi(k+1-i), with Phi(k) in `Phi`
+    and Phi(k+1-i) in Phi_hist[i-2]: the sums of the next step's
+    `filter_history` and of its row of X, in the same order (bit for bit).
+    """
+    nf, lz, lu = Nf.shape
+    lt = Phi.shape[1]
+    for a in range(lz):
+        for c in range(lt):
+            xn[1, c] = 0.0
+        for i in range(nf):
+            for b in range(lu):
+                w = Nf[i, a, b]
+                if i == 0:
+                    for c in range(lt):
+                        xn[1, c] += w * Phi[b, c]
+                else:
+                    for c in range(lt):
+                        xn[1, c] += w * Phi_hist[i - 1, b, c]
+        w = Sz[0, a]
+        if a == 0:
+            for c in range(lt):
+                xn[0, c] = 0.0 + w * xn[1, c]
+        else:
+            for c in range(lt):
+                xn[0, c] += w * xn[1, c]
+
+
+@jit_inline
+def _update(V, mem, lay, z, ua, phi, ready, x_next):
     """One step of the one-step retrospective cost engine on its packed state (views V).
 
     On entry Phi holds Phi(k-1) and `ua` is the output applied at k-1; `phi`
     is phi(k). In order: shift Phi(k-1) and ua into the filter histories;
     Phi_f(k) = sum_i N_i Phi(k-i), u_f(k) = sum_i N_i ua(k-i) with the current
-    numerators; if k >= hold, the exact RLS step on the rows
-    X = [Sz Phi_f(k); Su Phi(k-1)], t = [-Sz (z(k) - u_f(k)); 0]
+    numerators; Phi(k) from phi(k) and S; if k >= hold, the exact RLS step on
+    the rows X = [Sz Phi_f(k); Su Phi(k-1)], t = [-Sz (z(k) - u_f(k)); 0]
     (Sz' Sz = Rz, Su' Su = Ru), i.e. one term of the cumulative cost J_k;
-    zhat(k) = z(k) + Phi_f(k) theta - u_f(k) with the new theta; Phi(k) from
-    phi(k) and S; u(k) = Phi(k) theta. Then the health check (status 4-6 and
+    zhat(k) = z(k) + Phi_f(k) theta - u_f(k) with the new theta;
+    u(k) = Phi(k) theta. Then the health check (status 4-6 and
     7, see the module docstring) and k <- k + 1, lam_k stored.
+
+    `ready` and `x_next` (2, lt) carry the RLS pass over P from one step of a
+    whole run to the next (`_rls_rows_next`; lam = 1, constant forgetting,
+    Sz with a row): with `x_next` this step also leaves P x_0 of the next
+    step in g, and the next step is called with ``ready=True``. Streaming
+    steps pass False and an empty `x_next` (0, lt).
     """
     (theta, P, Phi, u, Phi_f, u_f, zhat, Phi_hist, ua_hist, Nf, Sz, Su, X, t, g, S,
      R0, R1, R2, phi_own, g2) = V
@@ -598,6 +668,7 @@ def _update(V, mem, lay, z, ua, phi):
             for b in range(lu):
                 acc += Nf[i, a, b] * ua_hist[i, b]
         u_f[a] = acc
+    structured_regressor(phi, S, Phi)       # Phi(k); Phi(k-1) is in Phi_hist[0] now
     lam_k = 1.0
     tr = 0.0
     have_tr = False             # trace(P): from the RLS step, or summed below
@@ -625,15 +696,16 @@ def _update(V, mem, lay, z, ua, phi):
                 w = Su[r, a]
                 for c in range(lt):
                     X[rz + r, c] += w * Phi_hist[0, a, c]
-        lam_k, tr = _rls_rows(theta, P, X, t, rz + ru, mem[lay[I_LAM]], mem[lay[I_TMAX]], g,
-                              g2)
+        if x_next.shape[0] > 0:
+            _next_row(Nf, Phi, Phi_hist, Sz, x_next)
+        lam_k, tr = _rls_rows_next(theta, P, X, t, rz + ru, mem[lay[I_LAM]], mem[lay[I_TMAX]],
+                                   g, g2, ready, x_next)
         have_tr = True
     for a in range(lz):
         acc = z[a] - u_f[a]
         for c in range(lt):
             acc += Phi_f[a, c] * theta[c]
         zhat[a] = acc
-    structured_regressor(phi, S, Phi)
     for a in range(lu):
         acc = 0.0
         for c in range(lt):
@@ -669,32 +741,34 @@ def _regressor_phi(V, lay, u_prev, y, z):
 
 
 @jit_inline
-def _step(V, mem, lay, z, y, ua):
-    """Input check, compiled regressor, engine update: one streaming step."""
+def _step(V, mem, lay, z, y, ua, ready, x_next):
+    """Input check, compiled regressor, engine update: one step (`_update`)."""
     status = signals_status(z, y, ua)
     if status != ST_OK:
         return status
     phi = _regressor_phi(V, lay, V[3], y, z)
-    return _update(V, mem, lay, z, ua, phi)
+    return _update(V, mem, lay, z, ua, phi, ready, x_next)
 
 
 @jit_nonrt
 def engine_step_z(mem, lay, z):
     """One step with y = z and the engine's own last output as the applied one."""
     V = _views(mem, lay)
-    return _step(V, mem, lay, z, z, V[3])
+    return _step(V, mem, lay, z, z, V[3], False, V[12][:0])
 
 
 @jit_nonrt
 def engine_step(mem, lay, z, y, ua):
     """One step with the regressor signal `y` and the applied output `ua` of k-1."""
-    return _step(_views(mem, lay), mem, lay, z, y, ua)
+    V = _views(mem, lay)
+    return _step(V, mem, lay, z, y, ua, False, V[12][:0])
 
 
 @jit_nonrt
 def engine_update_phi(mem, lay, z, ua, phi):
     """The engine update with phi(k) from a regressor advanced in Python (inputs checked)."""
-    return _update(_views(mem, lay), mem, lay, z, ua, phi)
+    V = _views(mem, lay)
+    return _update(V, mem, lay, z, ua, phi, False, V[12][:0])
 
 
 # -- whole runs -------------------------------------------------------------------------
@@ -705,12 +779,12 @@ def closed_loop_run(A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_pre
     return _closed_loop(A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_prev,
                         use_prev, mem, lay, xs, ys, zs, us, uas, ths, phis,
                         np.empty(C.shape[0]), np.zeros(lay[I_LY]), np.empty(B.shape[1]),
-                        np.empty(A.shape[0]))
+                        np.empty(A.shape[0]), np.empty((2, lay[I_LT])))
 
 
 @jit_nonrt
 def _closed_loop(A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_prev, use_prev,
-                 mem, lay, xs, ys, zs, us, uas, ths, phis, z, yr, ua, xn):
+                 mem, lay, xs, ys, zs, us, uas, ths, phis, z, yr, ua, xn, x_next):
     """A whole closed-loop run of a linear plant and the engine with a compiled regressor.
 
     Sample i: y = C x (+ V[i]), z = y - R[i]; the regressor signal
@@ -732,7 +806,11 @@ def _closed_loop(A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_prev, 
     non-finite or out-of-bound input, nothing of sample `done` changed; 4-6:
     the engine diverged in it). A covariance-windup crossing (status 7) does
     not stop the run; it stays marked in mem. z (p,), yr (ly,; zeros), ua
-    (m,) and xn (n,) are work arrays (this kernel allocates nothing).
+    (m,), xn (n,) and x_next (2, lt) are work arrays (this kernel allocates
+    nothing). With lam = 1, constant forgetting and a row of Sz, each step
+    also accumulates the next step's first g = P x in its last pass over P
+    (`_rls_rows_next`): one pass over P per step and row, bit for bit the
+    numbers of separate steps.
     """
     n = A.shape[0]
     m = B.shape[1]
@@ -757,6 +835,11 @@ def _closed_loop(A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_prev, 
     u = Vw[3]
     theta = Vw[0]
     phi = Vw[19]
+    fuse = (lt >= _FUSE_FROM and mem[lay[I_LAM]] == 1.0 and mem[lay[I_TMAX]] == 0.0
+            and mem[lay[I_RZ]] >= 1.0 and x_next.shape[0] == 2)
+    xnext = x_next if fuse else x_next[:0]
+    hold = mem[lay[I_HOLD]]
+    ready = False
     for i in range(nsteps):
         for a in range(p):
             acc = 0.0
@@ -785,11 +868,14 @@ def _closed_loop(A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_prev, 
                 if has_yr:
                     acc = acc + Yr[i, a]
                 yr[a] = acc
-            status = _step(Vw, mem, lay, z, yr, ua)
+            k = mem[lay[I_K]]
+            status = _step(Vw, mem, lay, z, yr, ua, ready, xnext)
         else:
-            status = _step(Vw, mem, lay, z, z, ua)
+            k = mem[lay[I_K]]
+            status = _step(Vw, mem, lay, z, z, ua, ready, xnext)
         if status != ST_OK and status != ST_WINDUP:
             return i, status
+        ready = fuse and k >= hold          # this step left the next one's g
         for a in range(m):
             va = u[a]
             if limited:

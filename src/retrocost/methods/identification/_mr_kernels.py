@@ -117,9 +117,9 @@ def parameter_run(f, jac, out_fn, outjac, p, dt, substeps, mem, lay, Y, W, x, v_
             for c in range(lt):
                 Phi_prev[a, c] = Phi[a, c]
         if python_regressor:
-            status = K._update(Vw, mem, lay, ze, ua, one)
+            status = K._update(Vw, mem, lay, ze, ua, one, False, Vw[12][:0])
         else:
-            status = K._step(Vw, mem, lay, ze, ze, ua)
+            status = K._step(Vw, mem, lay, ze, ze, ua, False, Vw[12][:0])
         if status != K.ST_OK and status != K.ST_WINDUP:
             return i, status
         for a in range(nv):
