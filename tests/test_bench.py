@@ -273,6 +273,38 @@ def test_the_docs_table_has_the_shape_docs_table_renders():
         assert all(c == "-" or float(c) > 0 for c in cells[10:]), row
 
 
+def test_targets_table_counts_what_each_run_meets():
+    res = _fake_results()
+    again = dict(res, **{"siso_nc4.step_vs_numpy": 4.2})
+    text = present.targets_table(res, again)
+    rows = [r for r in text.splitlines() if r.startswith("| `")]
+    assert len(rows) == len(run.TARGETS)
+    nc4 = next(r for r in rows if r.startswith("| `siso_nc4` streaming"))
+    assert nc4 == "| `siso_nc4` streaming `step()` | >= 4x | 3.5x | **no** | 4.2x | yes |"
+    verdicts = [run.evaluate_targets(r) for r in (res, again)]
+    met = [sum(v.values()) for v in verdicts]
+    assert f"run 1: {met[0]} of {len(rows)} met; run 2: {met[1]} of {len(rows)} met." in text
+    assert met[1] == met[0] + 1
+
+
+def _recorded_runs():
+    runs = [json.loads((ROOT / "docs" / name).read_text())
+            for name in ("performance.json", "performance-run2.json")]
+    return runs
+
+
+def test_the_docs_numbers_are_those_of_the_recorded_runs(tmp_path):
+    """docs/performance.md's generated blocks equal a rendering of the shipped JSON runs."""
+    first, second = _recorded_runs()
+    text = (ROOT / "docs" / "performance.md").read_text()
+    doc = tmp_path / "perf.md"
+    doc.write_text(text)
+    present.update_docs(str(doc), first, second)
+    assert doc.read_text() == text, "regenerate: retrocost bench --from-json " \
+        "docs/performance.json --repeat-json docs/performance-run2.json --docs docs/performance.md"
+    assert present.TARGETS_BEGIN in text and first.get("quick") is False
+
+
 def test_update_docs_rewrites_only_the_table(tmp_path):
     doc = tmp_path / "perf.md"
     doc.write_text(f"# title\n\n{present.TABLE_BEGIN}\nold\n{present.TABLE_END}\n\nafter\n")

@@ -119,6 +119,9 @@ def _parser() -> argparse.ArgumentParser:
                               "(docs/performance.md)")
     p_bench.add_argument("--from-json", metavar="JSON", default=None,
                          help="do not measure: use results saved by `retrocost bench --json`")
+    p_bench.add_argument("--repeat-json", metavar="JSON", default=None,
+                         help="with --docs: a second run's saved results, shown beside the "
+                              "first in the targets block")
     parser._subparsers_by_name = sub.choices          # for usage errors of a sub-command
     return parser
 
@@ -339,7 +342,7 @@ def _cmd_bench(args) -> int:
     from .bench import run_bench
     return run_bench(as_json=args.json, quick=args.quick, soak=args.soak,
                      soak_steps=args.soak_steps, plot=args.plot, docs=args.docs,
-                     from_json=args.from_json)
+                     from_json=args.from_json, repeat_json=args.repeat_json)
 
 
 def _unknown_args_error(parser, args, extras) -> str:

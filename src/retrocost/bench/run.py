@@ -422,7 +422,7 @@ def measure(quick: bool = False, only=None, progress: bool | None = None) -> dic
 
 def run_bench(as_json: bool = False, quick: bool = False, soak: bool = False,
               soak_steps: int | None = None, plot: str | None = None, docs: str | None = None,
-              from_json: str | None = None) -> int:
+              from_json: str | None = None, repeat_json: str | None = None) -> int:
     """Print the benchmark table (or JSON); return the exit code.
 
     Parameters
@@ -440,6 +440,9 @@ def run_bench(as_json: bool = False, quick: bool = False, soak: bool = False,
         (docs/performance.md) from these results (`present.update_docs`).
     from_json : str, optional
         Do not measure: read results saved by ``retrocost bench --json``.
+    repeat_json : str, optional
+        Results of a second run (saved by ``--json``), shown beside these in
+        the targets block that `docs` rewrites.
     """
     if soak:
         from .soak import run_soak
@@ -465,6 +468,10 @@ def run_bench(as_json: bool = False, quick: bool = False, soak: bool = False,
         present.plot_results(res).savefig(plot, dpi=120)
         print(f"plot: {plot}", file=sys.stderr if as_json else sys.stdout)
     if docs is not None:
-        present.update_docs(docs, res)
+        repeat = None
+        if repeat_json is not None:
+            with open(repeat_json) as fh:
+                repeat = json.load(fh)
+        present.update_docs(docs, res, repeat)
         print(f"table: {docs}", file=sys.stderr if as_json else sys.stdout)
     return 0
