@@ -305,6 +305,20 @@ def test_the_docs_numbers_are_those_of_the_recorded_runs(tmp_path):
     assert present.TARGETS_BEGIN in text and first.get("quick") is False
 
 
+def test_the_speed_quoted_in_ch09_is_that_of_the_recorded_run():
+    """Every time (us) and ratio (x the NumPy loop) in docs/ch09-rcac.md's Speed section."""
+    first, _ = _recorded_runs()
+    text = (ROOT / "docs" / "ch09-rcac.md").read_text()
+    section = text[text.index("## Speed"):]
+    section = section[:section.find("\n## ", 5)] if "\n## " in section[5:] else section
+    quoted = re.findall(r"(\d+(?:\.\d+)?) us\b", section)
+    quoted += re.findall(r"(\d+(?:\.\d+)?)x the NumPy loop", section)
+    recorded = {present._num(v) for k, v in first.items()
+                if isinstance(v, float) and (k.endswith("_us") or k.endswith("_vs_numpy"))}
+    assert len(quoted) >= 6
+    assert [q for q in quoted if q not in recorded] == []
+
+
 def test_update_docs_rewrites_only_the_table(tmp_path):
     doc = tmp_path / "perf.md"
     doc.write_text(f"# title\n\n{present.TABLE_BEGIN}\nold\n{present.TABLE_END}\n\nafter\n")

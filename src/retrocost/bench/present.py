@@ -4,7 +4,8 @@ All of it is rendered from the flat results of `bench.run.measure` (or the
 JSON saved by ``retrocost bench --json``), so the numbers in the docs are those
 of a run: ``retrocost bench --docs docs/performance.md --plot docs/performance.png``
 measures, then rewrites the table between the markers `TABLE_BEGIN` and
-`TABLE_END` and saves the figure.
+`TABLE_END` (and the targets between `TARGETS_BEGIN` and `TARGETS_END`, of this
+run and of a repeat given with ``--repeat-json``) and saves the figure.
 """
 
 from __future__ import annotations
