@@ -111,15 +111,16 @@ def targets_table(results: dict, repeat: dict | None = None) -> str:
     of the run and whether it is met; with `repeat` (the results of a second
     run) its value and verdict as well, and a last line counting both.
     """
-    from .run import TARGETS
+    from .run import TARGETS, evaluate_targets
     runs = [results] + ([repeat] if repeat is not None else [])
+    verdicts = [evaluate_targets(res) for res in runs]
     head = ["target", "required"]
     for i in range(len(runs)):
         head += [f"run {i + 1}", f"run {i + 1} met"] if repeat is not None else ["run", "met"]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
     met = [0] * len(runs)
     total = 0
-    for key, op, value, meaning in TARGETS:
+    for key, op, value, _ in TARGETS:
         if key not in results:
             continue
         total += 1
@@ -128,11 +129,11 @@ def targets_table(results: dict, repeat: dict | None = None) -> str:
                 else "streaming `step()`" if metric == "step_vs_numpy" else "whole run")
         row = [f"`{case}` {what}",
                f"{op} {_num(value)}" + ("x" if metric.endswith("_vs_numpy") else "")]
+        unit = "x" if metric.endswith("_vs_numpy") else ""
         for i, res in enumerate(runs):
             got = res.get(key)
-            ok = got is not None and (got >= value if op == ">=" else got <= value)
-            met[i] += bool(ok)
-            unit = "x" if metric.endswith("_vs_numpy") else ""
+            ok = verdicts[i].get(f"target.{key}", False)
+            met[i] += ok
             row += ["-" if got is None else f"{_num(got)}{unit}", "yes" if ok else "**no**"]
         lines.append("| " + " | ".join(row) + " |")
     count = "; ".join(f"run {i + 1}: {m} of {total} met" for i, m in enumerate(met))

@@ -856,6 +856,7 @@ def _closed_loop(A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_prev, 
         else:
             for a in range(m):
                 ua[a] = u[a]
+        k = mem[lay[I_K]]               # the step count before this step
         if reg_sig:
             for a in range(ly):
                 acc = 0.0
@@ -868,10 +869,8 @@ def _closed_loop(A, B, C, Bw, W, V, R, Yr, Cr, Dr, x, lo, hi, limited, ua_prev, 
                 if has_yr:
                     acc = acc + Yr[i, a]
                 yr[a] = acc
-            k = mem[lay[I_K]]
             status = _step(Vw, mem, lay, z, yr, ua, ready, xnext)
         else:
-            k = mem[lay[I_K]]
             status = _step(Vw, mem, lay, z, z, ua, ready, xnext)
         if status != ST_OK and status != ST_WINDUP:
             return i, status
