@@ -127,9 +127,8 @@ def targets_table(results: dict, repeat: dict | None = None) -> str:
         case, metric = key.split(".", 1)
         what = ("`simulate` x limit" if metric == "simulate_vs_limit"
                 else "streaming `step()`" if metric == "step_vs_numpy" else "whole run")
-        row = [f"`{case}` {what}",
-               f"{op} {_num(value)}" + ("x" if metric.endswith("_vs_numpy") else "")]
         unit = "x" if metric.endswith("_vs_numpy") else ""
+        row = [f"`{case}` {what}", f"{op} {_num(value)}{unit}"]
         for i, res in enumerate(runs):
             got = res.get(key)
             ok = verdicts[i].get(f"target.{key}", False)
