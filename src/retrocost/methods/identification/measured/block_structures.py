@@ -423,8 +423,29 @@ class FeedbackOE(_Structure):
         return [("a", self.na), ("b", self.nb), ("d", self.nd), ("coef", self.fmap.nparams),
                 ("gcoef", 0 if self.gmap is None else self.gmap.nparams), ("e0", 1)]
 
+    def tail_slopes(self, theta) -> np.ndarray:
+        """Slopes f' of the output map just beyond its range (0 for a constant tail)."""
+        fm = self.static_map(theta)
+        eps = 1e-6 * fm.half
+        return fm.derivative(np.array([fm.lo - eps, fm.hi + eps]))
+
     def stable(self, theta) -> bool:
-        return self.block.stable(np.concatenate([self.part(theta, "a"), self.part(theta, "b")]))
+        """The loop linearised at both tails of f is stable: the roots of
+        A(z) - s D(z), s the tail slopes (`tail_slopes`), lie inside the unit circle.
+
+        Beyond the map's range the model runs on its tails; a loop that is unstable
+        there diverges once a record leaves the estimation range (an A with roots on
+        or outside the unit circle held only by the map's slope inside the range, as a
+        tank's outflow holds an integrator, needs a tail that keeps that slope).
+        """
+        (_, A), (D, _) = self.linear_coefficients(theta)
+        for s in self.tail_slopes(theta):
+            if not np.isfinite(s):
+                return False
+            c = np.trim_zeros(A - s * D, "b")
+            if c.size > 1 and not np.all(np.abs(np.roots(c)) < 1.0):
+                return False
+        return True
 
     def linear_coefficients(self, theta):
         """[(B, A) from u, (D, A) from f(y)]: the two inputs of the linear part."""

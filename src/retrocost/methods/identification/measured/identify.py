@@ -709,6 +709,9 @@ def _score(cand, u, y, n_fit, skip, ctx, nfev=None, n_refine=None):
             res = refine_oe(st, th, u[:n_refine], y[:n_refine], skip=skip, max_nfev=nfev)
             th = res.theta
             row["nfev"] = row.get("nfev", 0) + res.nfev
+        if not st.stable(th):
+            raise ValueError("unstable: " + UNSTABLE_REASON.get(getattr(st, "inner", st).name,
+                                                                 UNSTABLE_REASON[None]))
         with np.errstate(over="ignore", invalid="ignore"):
             yh = st.simulate(th, u)
         row["holdout_rms"] = rms(yh[n_fit:] - y[n_fit:])
@@ -720,6 +723,13 @@ def _score(cand, u, y, n_fit, skip, ctx, nfev=None, n_refine=None):
         row["holdout_rms"] = np.inf
         row.setdefault("refused", "the simulation diverged on the hold-out")
     return row, st, th
+
+
+#: Why a candidate whose blocks are unstable is refused (`_score`).
+UNSTABLE_REASON = {
+    "feedback": "the loop linearised at a tail of its map (beyond the data range) is "
+                "unstable: a record that leaves the estimation range diverges",
+    None: "a linear block has a pole on or outside the unit circle"}
 
 
 #: Budget of each candidate's screening refinement; the `REFINE_KEPT` best screened
