@@ -202,3 +202,29 @@ def test_feedback_kernel_map_equals_the_python_map(tail):
             y[k] = acc
         assert np.all(np.isfinite(y)) and (tail == "poly" or np.abs(y).max() > 1.0)
         np.testing.assert_allclose(S.simulate(th, u), y, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("tail, slope_d", [("constant", 1.0), ("linear", 1.0), ("linear", -1.0)])
+def test_feedback_stability_is_the_loop_at_the_tails_of_its_map(tail, slope_d):
+    # y(k) = 1.01 y(k-1) + d f(y(k-1)), f = -0.1 y^3 on [-1, 1]: A alone is unstable
+    # (root 1.01); the tail slope s = -0.3 holds the loop when d s < 0 (root 1.01 + d s)
+    fm = PolynomialMap([0.0, -0.1], [2, 3], -1.0, 1.0, tail=tail)
+    S = FeedbackOE(1, 1, 1, 1, fm)
+    th = np.r_[-1.01, 0.0, slope_d, 0.0, -0.1, 0.0]
+    root = 1.01 + slope_d * float(S.tail_slopes(th)[1])
+    expected = tail == "linear" and abs(root) < 1.0
+    assert S.stable(th) is expected
+    # independent check: a run that starts far beyond the range returns only when stable
+    y = S.simulate(th, np.zeros(3000), np.r_[50.0, 0.0])
+    assert bool(np.isfinite(y[-1]) and abs(y[-1]) < 2.0) is expected
+
+
+def test_feedback_tail_slopes_are_the_derivative_beyond_the_range():
+    fm = PolynomialMap([0.3, 0.5], [2, 3], 1.0, 3.0, tail="linear")
+    S = FeedbackOE(1, 1, 1, 1, fm)
+    th = np.r_[-0.5, 1.0, 0.2, 0.3, 0.5, 0.0]
+    h = 1e-4
+    fd = [(fm(x + h) - fm(x - h)) / (2 * h) for x in (0.5, 3.5)]   # well inside the tails
+    np.testing.assert_allclose(S.tail_slopes(th), fd, rtol=1e-6)
+    S0 = FeedbackOE(1, 1, 1, 1, fm.__class__([0.3, 0.5], [2, 3], 1.0, 3.0, tail="constant"))
+    np.testing.assert_array_equal(S0.tail_slopes(th), [0.0, 0.0])

@@ -15,7 +15,7 @@ import scipy.signal as sps
 
 import retrocost as rc
 from retrocost.methods.identification.measured import identify as idm
-from retrocost.methods.identification.measured.block_structures import HammersteinOE
+from retrocost.methods.identification.measured.block_structures import FeedbackOE, HammersteinOE
 from retrocost.methods.identification.measured.poly_map import PolynomialMap
 from retrocost.methods.identification.measured.refine import rms
 
@@ -180,3 +180,18 @@ def test_a_failing_candidate_is_refused_not_raised():
     row, _, _ = idm._score(({"order": 2}, st, np.zeros(st.ntheta)), u, y, 240, 5,
                            {"refine": True, "select_nfev": 5})
     assert row["holdout_rms"] == np.inf and "coef" in row["refused"]
+
+
+def test_a_candidate_unstable_beyond_the_data_range_is_refused():
+    # A alone unstable (root 1.05) and a constant-tailed map: the loop is open beyond
+    # the map's range, so the candidate is refused with the reason whatever it scores
+    rng = np.random.default_rng(2)
+    u = _input(rng, 300)
+    y = sps.lfilter(B, A, u)
+    fm = PolynomialMap([0.0, -0.1], [2, 3], y.min(), y.max(), tail="constant")
+    st = FeedbackOE(1, 1, 1, 1, fm)
+    th = np.r_[-1.05, 0.1, 1.0, 0.0, -0.1, 0.0]
+    assert not st.stable(th)
+    row, _, _ = idm._score(({"order": 1}, st, th), u, y, 240, 5,
+                           {"refine": False, "select_nfev": 0})
+    assert row["holdout_rms"] == np.inf and "unstable" in row["refused"]
