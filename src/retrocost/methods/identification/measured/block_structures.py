@@ -430,16 +430,20 @@ class FeedbackOE(_Structure):
         return fm.derivative(np.array([fm.lo - eps, fm.hi + eps]))
 
     def stable(self, theta) -> bool:
-        """The loop linearised at both tails of f is stable: the roots of
-        A(z) - s D(z), s the tail slopes (`tail_slopes`), lie inside the unit circle.
+        """The loop beyond the map's range is stable: the roots of A(z) - s D(z) lie
+        inside the unit circle, s the slopes of a linear tail (`tail_slopes`), s = 0 for a
+        constant tail (A itself) and for a polynomial tail.
 
-        Beyond the map's range the model runs on its tails; a loop that is unstable
-        there diverges once a record leaves the estimation range (an A with roots on
-        or outside the unit circle held only by the map's slope inside the range, as a
-        tank's outflow holds an integrator, needs a tail that keeps that slope).
+        Beyond its range the model runs on the map's tails. With a linear or constant
+        tail the loop there is linear, and a loop that is unstable there diverges once a
+        record leaves the estimation range (an A with roots outside the unit circle held
+        only by the map's slope inside the range, as a tank's outflow holds an
+        integrator, needs a tail that keeps that slope). A polynomial tail's slope grows
+        without bound, so no linearisation holds beyond the range: A alone is checked.
         """
         (_, A), (D, _) = self.linear_coefficients(theta)
-        for s in self.tail_slopes(theta):
+        slopes = self.tail_slopes(theta) if self.fmap.tail == "linear" else np.zeros(1)
+        for s in slopes:
             if not np.isfinite(s):
                 return False
             c = np.trim_zeros(A - s * D, "b")

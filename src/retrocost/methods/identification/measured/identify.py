@@ -474,8 +474,9 @@ WH_RECONSTRUCTED = 2
 
 def _wh_blas(u, y, ctx, s_bla, th_bla, skip):
     """{order: [(b, a), ...]}: the BLAs whose poles and zeros are split, for every order
-    the candidates may take (`_orders`): the linear stage's fit of that order, and the
-    frequency-domain fit (polished by the output-error fit).
+    the candidates may take (`_orders`) and every input delay tried (``ctx["delays"]``):
+    the linear stage's fit of that order and delay, and the frequency-domain fit
+    (polished by the output-error fit).
 
     A Wiener-Hammerstein BLA must show the poles of both blocks, but the nonlinear
     distortion can hide some from the output error of the linear stage (on the Wiener-
@@ -484,32 +485,45 @@ def _wh_blas(u, y, ctx, s_bla, th_bla, skip):
     variance, the rational fit's misfit shows the order the dynamics need
     (``ctx["fd_order"]``, set here). On short records that estimate is too noisy to show
     weak poles: the orders above are tried too, while they pay (`_screen_orders`).
+
+    Both delays are split, not only the linear stage's: the BLA's delay is chosen on its
+    own output error, where a zero near z = -1 (beyond the input's band) costs nothing,
+    but the map's harmonics reach that band through G2. On the twin's draws 3 and 4 the
+    BLA's delay 1 left the refinement at 5.5 and 2.3 mV; delay 0 reached 0.31 and 0.53 mV.
     """
-    nk, n_bla = s_bla.block.nk, s_bla.block.na
+    nk_bla, n_bla = s_bla.block.nk, s_bla.block.na
     out = {n_bla: [s_bla.linear_coefficients(th_bla)[0]]}
     for row in ctx.get("bla_table", []):
-        if row["nk"] == nk and row["order"] != n_bla:
-            sb = LinearOE(*linear_orders(row["order"], nk))
+        if row["nk"] in ctx["delays"] and (row["order"], row["nk"]) != (n_bla, nk_bla):
+            sb = LinearOE(*linear_orders(row["order"], row["nk"]))
             out.setdefault(row["order"], []).append(sb.linear_coefficients(row["theta"])[0])
+    orders = set(_orders(ctx, s_bla))
     try:
         frf = frf_estimate(u, y, skip)
-        fits, n_ok = frf_orders(frf, sorted(set(ctx["orders"]) | {n_bla + 1}), nk)
     except (ValueError, np.linalg.LinAlgError, ZeroDivisionError):
+        frf = None
+    ctx["fd_order"] = None
+    for nk in sorted(ctx["delays"], key=lambda d: d != nk_bla):
         fits, n_ok = [], None
-    ctx["fd_order"] = n_ok
-    orders = set(_orders(ctx, s_bla))
-    for n, bf, af, _ in fits:
-        if n not in orders:
-            continue
-        na, nb, _ = linear_orders(n, nk)
-        th0 = np.r_[_poly(af[1:], na), _poly(bf[nk:], nb), 0.0]
-        th0[-1] = float(np.mean((y - sps.lfilter(bf, af, u))[skip:]))    # its offset
-        try:
-            s, th, _ = fit_linear_oe(u[:, None], y, na, nb, nk, theta0=th0,
-                                     max_nfev=ctx["select_nfev"], skip=skip)
-        except (ValueError, np.linalg.LinAlgError):
-            continue
-        out.setdefault(n, []).append(s.linear_coefficients(th)[0])
+        if frf is not None:
+            try:
+                fits, n_ok = frf_orders(frf, sorted(set(ctx["orders"]) | {n_bla + 1}), nk)
+            except (ValueError, np.linalg.LinAlgError, ZeroDivisionError):
+                pass
+        if nk == nk_bla:
+            ctx["fd_order"] = n_ok
+        for n, bf, af, _ in fits:
+            if n not in orders:
+                continue
+            na, nb, _ = linear_orders(n, nk)
+            th0 = np.r_[_poly(af[1:], na), _poly(bf[nk:], nb), 0.0]
+            th0[-1] = float(np.mean((y - sps.lfilter(bf, af, u))[skip:]))    # its offset
+            try:
+                s, th, _ = fit_linear_oe(u[:, None], y, na, nb, nk, theta0=th0,
+                                         max_nfev=ctx["select_nfev"], skip=skip)
+            except (ValueError, np.linalg.LinAlgError):
+                continue
+            out.setdefault(n, []).append(s.linear_coefficients(th)[0])
     return {n: v for n, v in out.items() if n in orders}
 
 
