@@ -195,3 +195,22 @@ def test_a_candidate_unstable_beyond_the_data_range_is_refused():
     row, _, _ = idm._score(({"order": 1}, st, th), u, y, 240, 5,
                            {"refine": False, "select_nfev": 0})
     assert row["holdout_rms"] == np.inf and "unstable" in row["refused"]
+
+
+def test_wiener_hammerstein_splits_the_blas_of_every_delay():
+    # the BLA's own delay is chosen on its output error; the splits of both delays are
+    # starts (a zero near z = -1 costs the BLA nothing but matters behind the map)
+    from retrocost.methods.identification.measured.bla import fit_linear_oe
+
+    rng = np.random.default_rng(4)
+    u = _input(rng, 3000)
+    x = sps.lfilter([0.3, 0.3], [1.0, -0.5], u)
+    y = sps.lfilter([1.0, 0.4], [1.0, -0.6], x + 0.3 * x ** 3)
+    s_bla, th_bla, _ = fit_linear_oe(u[:, None], y, 2, 2, 1)
+    for delays, expect in (([0, 1], {0, 1}), ([1], {1})):
+        ctx = {"delays": delays, "orders": [2, 3], "order": None, "select_nfev": 5,
+               "bla_table": []}
+        blas = idm._wh_blas(u, y, ctx, s_bla, th_bla, 10)
+        seen = {int(np.flatnonzero(np.abs(b) > 1e-12)[0]) for v in blas.values()
+                for b, _ in v}
+        assert seen == expect, (delays, seen)
