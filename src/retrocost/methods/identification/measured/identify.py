@@ -562,12 +562,18 @@ class _WHStarts:
         # the maps' least-squares starts on the samples the candidates are screened on (a
         # long record's start costs then do not grow with its length)
         n_s = _screen_length(n_fit, skip)
-        scores = []
+        by_delay = {}
         for b, a in self.blas.get(n, []):
-            scores += score_splits(u, yf, wh_splits(b, a), skip=skip)
-        scores = sorted((t for t in scores if np.isfinite(t[0])), key=lambda t: t[0])
+            by_delay.setdefault(_delay_of(b), []).extend(
+                score_splits(u, yf, wh_splits(b, a), skip=skip))
+        # the best splits of each delay, ranked within it (those of one delay must not
+        # crowd out the other's, nor take its reconstructions)
+        scores = sorted(((rank,) + t for v in by_delay.values()
+                         for rank, t in enumerate(sorted((t for t in v if np.isfinite(t[0])),
+                                                         key=lambda t: t[0])[:WH_SPLITS_KEPT])),
+                        key=lambda t: t[1])
         cands = []
-        for rank, (score, (b1, a1), (b2, a2), _, _) in enumerate(scores[:WH_SPLITS_KEPT]):
+        for rank, score, (b1, a1), (b2, a2), _, _ in scores:
             self.kept.append(score)
             x = sps.lfilter(b1, a1, U[:, 0])
             lo, hi = np.min(x[skip:n_fit]), np.max(x[skip:n_fit])
@@ -613,18 +619,25 @@ class _WHStarts:
 
 
 def _wh_first(cands):
-    """The Wiener-Hammerstein candidates screened first: for each BLA order, the
-    `WH_SPLITS_KEPT` (split, map) pairs of smallest least-squares error of the map
-    through G2 (both starts of each pair)."""
+    """The Wiener-Hammerstein candidates screened first: for each BLA order and input
+    delay, the `WH_SPLITS_KEPT` (split, map) pairs of smallest least-squares error of the
+    map through G2 (both starts of each pair)."""
     keep = set()
-    for n in {c[0]["bla_order"] for c in cands}:
+    for n, nk in {(c[0]["bla_order"], c[0]["nk"]) for c in cands}:
         pairs = {}
         for c in cands:
-            if c[0]["bla_order"] == n:
+            if (c[0]["bla_order"], c[0]["nk"]) == (n, nk):
                 key = (c[0]["split"], str(c[0]["degree"]))
                 pairs[key] = min(pairs.get(key, np.inf), c[0]["ls_rms"])
         keep |= set(sorted(pairs, key=pairs.get)[:WH_SPLITS_KEPT])
     return [c for c in cands if (c[0]["split"], str(c[0]["degree"])) in keep]
+
+
+def _delay_of(b) -> int:
+    """The input delay of a numerator in powers of q^-1 (its first nonzero tap)."""
+    b = np.asarray(b, dtype=float)
+    nz = np.flatnonzero(np.abs(b) > 1e-14 * max(np.abs(b).max(), 1e-300))
+    return int(nz[0]) if nz.size else 0
 
 
 def _block_for(b, a):
