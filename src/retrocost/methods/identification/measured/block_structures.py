@@ -423,8 +423,33 @@ class FeedbackOE(_Structure):
         return [("a", self.na), ("b", self.nb), ("d", self.nd), ("coef", self.fmap.nparams),
                 ("gcoef", 0 if self.gmap is None else self.gmap.nparams), ("e0", 1)]
 
+    def tail_slopes(self, theta) -> np.ndarray:
+        """Slopes f' of the output map just beyond its range (0 for a constant tail)."""
+        fm = self.static_map(theta)
+        eps = 1e-6 * fm.half
+        return fm.derivative(np.array([fm.lo - eps, fm.hi + eps]))
+
     def stable(self, theta) -> bool:
-        return self.block.stable(np.concatenate([self.part(theta, "a"), self.part(theta, "b")]))
+        """The loop beyond the map's range is stable: the roots of A(z) - s D(z) lie
+        inside the unit circle, s the slopes of a linear tail (`tail_slopes`), s = 0 for a
+        constant tail (A itself) and for a polynomial tail.
+
+        Beyond its range the model runs on the map's tails. With a linear or constant
+        tail the loop there is linear, and a loop that is unstable there diverges once a
+        record leaves the estimation range (an A with roots outside the unit circle held
+        only by the map's slope inside the range, as a tank's outflow holds an
+        integrator, needs a tail that keeps that slope). A polynomial tail's slope grows
+        without bound, so no linearisation holds beyond the range: A alone is checked.
+        """
+        (_, A), (D, _) = self.linear_coefficients(theta)
+        slopes = self.tail_slopes(theta) if self.fmap.tail == "linear" else np.zeros(1)
+        for s in slopes:
+            if not np.isfinite(s):
+                return False
+            c = np.trim_zeros(A - s * D, "b")
+            if c.size > 1 and not np.all(np.abs(np.roots(c)) < 1.0):
+                return False
+        return True
 
     def linear_coefficients(self, theta):
         """[(B, A) from u, (D, A) from f(y)]: the two inputs of the linear part."""

@@ -474,8 +474,9 @@ WH_RECONSTRUCTED = 2
 
 def _wh_blas(u, y, ctx, s_bla, th_bla, skip):
     """{order: [(b, a), ...]}: the BLAs whose poles and zeros are split, for every order
-    the candidates may take (`_orders`): the linear stage's fit of that order, and the
-    frequency-domain fit (polished by the output-error fit).
+    the candidates may take (`_orders`) and every input delay tried (``ctx["delays"]``):
+    the linear stage's fit of that order and delay, and the frequency-domain fit
+    (polished by the output-error fit).
 
     A Wiener-Hammerstein BLA must show the poles of both blocks, but the nonlinear
     distortion can hide some from the output error of the linear stage (on the Wiener-
@@ -484,32 +485,45 @@ def _wh_blas(u, y, ctx, s_bla, th_bla, skip):
     variance, the rational fit's misfit shows the order the dynamics need
     (``ctx["fd_order"]``, set here). On short records that estimate is too noisy to show
     weak poles: the orders above are tried too, while they pay (`_screen_orders`).
+
+    Both delays are split, not only the linear stage's: the BLA's delay is chosen on its
+    own output error, where a zero near z = -1 (beyond the input's band) costs nothing,
+    but the map's harmonics reach that band through G2. On the twin's draws 3 and 4 the
+    BLA's delay 1 left the refinement at 5.5 and 2.3 mV; delay 0 reached 0.31 and 0.53 mV.
     """
-    nk, n_bla = s_bla.block.nk, s_bla.block.na
+    nk_bla, n_bla = s_bla.block.nk, s_bla.block.na
     out = {n_bla: [s_bla.linear_coefficients(th_bla)[0]]}
     for row in ctx.get("bla_table", []):
-        if row["nk"] == nk and row["order"] != n_bla:
-            sb = LinearOE(*linear_orders(row["order"], nk))
+        if row["nk"] in ctx["delays"] and (row["order"], row["nk"]) != (n_bla, nk_bla):
+            sb = LinearOE(*linear_orders(row["order"], row["nk"]))
             out.setdefault(row["order"], []).append(sb.linear_coefficients(row["theta"])[0])
+    orders = set(_orders(ctx, s_bla))
     try:
         frf = frf_estimate(u, y, skip)
-        fits, n_ok = frf_orders(frf, sorted(set(ctx["orders"]) | {n_bla + 1}), nk)
     except (ValueError, np.linalg.LinAlgError, ZeroDivisionError):
+        frf = None
+    ctx["fd_order"] = None
+    for nk in sorted(ctx["delays"], key=lambda d: d != nk_bla):
         fits, n_ok = [], None
-    ctx["fd_order"] = n_ok
-    orders = set(_orders(ctx, s_bla))
-    for n, bf, af, _ in fits:
-        if n not in orders:
-            continue
-        na, nb, _ = linear_orders(n, nk)
-        th0 = np.r_[_poly(af[1:], na), _poly(bf[nk:], nb), 0.0]
-        th0[-1] = float(np.mean((y - sps.lfilter(bf, af, u))[skip:]))    # its offset
-        try:
-            s, th, _ = fit_linear_oe(u[:, None], y, na, nb, nk, theta0=th0,
-                                     max_nfev=ctx["select_nfev"], skip=skip)
-        except (ValueError, np.linalg.LinAlgError):
-            continue
-        out.setdefault(n, []).append(s.linear_coefficients(th)[0])
+        if frf is not None:
+            try:
+                fits, n_ok = frf_orders(frf, sorted(set(ctx["orders"]) | {n_bla + 1}), nk)
+            except (ValueError, np.linalg.LinAlgError, ZeroDivisionError):
+                pass
+        if nk == nk_bla:
+            ctx["fd_order"] = n_ok
+        for n, bf, af, _ in fits:
+            if n not in orders:
+                continue
+            na, nb, _ = linear_orders(n, nk)
+            th0 = np.r_[_poly(af[1:], na), _poly(bf[nk:], nb), 0.0]
+            th0[-1] = float(np.mean((y - sps.lfilter(bf, af, u))[skip:]))    # its offset
+            try:
+                s, th, _ = fit_linear_oe(u[:, None], y, na, nb, nk, theta0=th0,
+                                         max_nfev=ctx["select_nfev"], skip=skip)
+            except (ValueError, np.linalg.LinAlgError):
+                continue
+            out.setdefault(n, []).append(s.linear_coefficients(th)[0])
     return {n: v for n, v in out.items() if n in orders}
 
 
@@ -548,12 +562,18 @@ class _WHStarts:
         # the maps' least-squares starts on the samples the candidates are screened on (a
         # long record's start costs then do not grow with its length)
         n_s = _screen_length(n_fit, skip)
-        scores = []
+        by_delay = {}
         for b, a in self.blas.get(n, []):
-            scores += score_splits(u, yf, wh_splits(b, a), skip=skip)
-        scores = sorted((t for t in scores if np.isfinite(t[0])), key=lambda t: t[0])
+            by_delay.setdefault(_delay_of(b), []).extend(
+                score_splits(u, yf, wh_splits(b, a), skip=skip))
+        # the best splits of each delay, ranked within it (those of one delay must not
+        # crowd out the other's, nor take its reconstructions)
+        scores = sorted(((rank,) + t for v in by_delay.values()
+                         for rank, t in enumerate(sorted((t for t in v if np.isfinite(t[0])),
+                                                         key=lambda t: t[0])[:WH_SPLITS_KEPT])),
+                        key=lambda t: t[1])
         cands = []
-        for rank, (score, (b1, a1), (b2, a2), _, _) in enumerate(scores[:WH_SPLITS_KEPT]):
+        for rank, score, (b1, a1), (b2, a2), _, _ in scores:
             self.kept.append(score)
             x = sps.lfilter(b1, a1, U[:, 0])
             lo, hi = np.min(x[skip:n_fit]), np.max(x[skip:n_fit])
@@ -599,18 +619,25 @@ class _WHStarts:
 
 
 def _wh_first(cands):
-    """The Wiener-Hammerstein candidates screened first: for each BLA order, the
-    `WH_SPLITS_KEPT` (split, map) pairs of smallest least-squares error of the map
-    through G2 (both starts of each pair)."""
+    """The Wiener-Hammerstein candidates screened first: for each BLA order and input
+    delay, the `WH_SPLITS_KEPT` (split, map) pairs of smallest least-squares error of the
+    map through G2 (both starts of each pair)."""
     keep = set()
-    for n in {c[0]["bla_order"] for c in cands}:
+    for n, nk in {(c[0]["bla_order"], c[0]["nk"]) for c in cands}:
         pairs = {}
         for c in cands:
-            if c[0]["bla_order"] == n:
+            if (c[0]["bla_order"], c[0]["nk"]) == (n, nk):
                 key = (c[0]["split"], str(c[0]["degree"]))
                 pairs[key] = min(pairs.get(key, np.inf), c[0]["ls_rms"])
         keep |= set(sorted(pairs, key=pairs.get)[:WH_SPLITS_KEPT])
     return [c for c in cands if (c[0]["split"], str(c[0]["degree"])) in keep]
+
+
+def _delay_of(b) -> int:
+    """The input delay of a numerator in powers of q^-1 (its first nonzero tap)."""
+    b = np.asarray(b, dtype=float)
+    nz = np.flatnonzero(np.abs(b) > 1e-14 * max(np.abs(b).max(), 1e-300))
+    return int(nz[0]) if nz.size else 0
 
 
 def _block_for(b, a):
@@ -709,6 +736,9 @@ def _score(cand, u, y, n_fit, skip, ctx, nfev=None, n_refine=None):
             res = refine_oe(st, th, u[:n_refine], y[:n_refine], skip=skip, max_nfev=nfev)
             th = res.theta
             row["nfev"] = row.get("nfev", 0) + res.nfev
+        if not st.stable(th):
+            raise ValueError("unstable: " + UNSTABLE_REASON.get(getattr(st, "inner", st).name,
+                                                                 UNSTABLE_REASON[None]))
         with np.errstate(over="ignore", invalid="ignore"):
             yh = st.simulate(th, u)
         row["holdout_rms"] = rms(yh[n_fit:] - y[n_fit:])
@@ -720,6 +750,13 @@ def _score(cand, u, y, n_fit, skip, ctx, nfev=None, n_refine=None):
         row["holdout_rms"] = np.inf
         row.setdefault("refused", "the simulation diverged on the hold-out")
     return row, st, th
+
+
+#: Why a candidate whose blocks are unstable is refused (`_score`).
+UNSTABLE_REASON = {
+    "feedback": "the loop linearised at a tail of its map (beyond the data range) is "
+                "unstable: a record that leaves the estimation range diverges",
+    None: "a linear block has a pole on or outside the unit circle"}
 
 
 #: Budget of each candidate's screening refinement; the `REFINE_KEPT` best screened
