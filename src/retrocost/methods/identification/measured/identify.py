@@ -497,22 +497,24 @@ def _wh_blas(u, y, ctx, s_bla, th_bla, skip):
         if row["nk"] in ctx["delays"] and (row["order"], row["nk"]) != (n_bla, nk_bla):
             sb = LinearOE(*linear_orders(row["order"], row["nk"]))
             out.setdefault(row["order"], []).append(sb.linear_coefficients(row["theta"])[0])
-    orders = set(_orders(ctx, s_bla))
     try:
         frf = frf_estimate(u, y, skip)
     except (ValueError, np.linalg.LinAlgError, ZeroDivisionError):
         frf = None
-    ctx["fd_order"] = None
-    for nk in sorted(ctx["delays"], key=lambda d: d != nk_bla):
-        fits, n_ok = [], None
+    fits = {}
+    for nk in ctx["delays"]:
+        fits[nk], n_ok = [], None
         if frf is not None:
             try:
-                fits, n_ok = frf_orders(frf, sorted(set(ctx["orders"]) | {n_bla + 1}), nk)
+                fits[nk], n_ok = frf_orders(frf, sorted(set(ctx["orders"]) | {n_bla + 1}), nk)
             except (ValueError, np.linalg.LinAlgError, ZeroDivisionError):
                 pass
         if nk == nk_bla:
             ctx["fd_order"] = n_ok
-        for n, bf, af, _ in fits:
+    # the orders from the frequency-domain order of the BLA's delay, set above
+    orders = set(_orders(ctx, s_bla))
+    for nk in sorted(fits, key=lambda d: d != nk_bla):
+        for n, bf, af, _ in fits[nk]:
             if n not in orders:
                 continue
             na, nb, _ = linear_orders(n, nk)
@@ -635,16 +637,14 @@ def _wh_first(cands):
 
 def _delay_of(b) -> int:
     """The input delay of a numerator in powers of q^-1 (its first nonzero tap)."""
-    b = np.asarray(b, dtype=float)
-    nz = np.flatnonzero(np.abs(b) > 1e-14 * max(np.abs(b).max(), 1e-300))
+    nz = np.flatnonzero(np.asarray(b, dtype=float) != 0)
     return int(nz[0]) if nz.size else 0
 
 
 def _block_for(b, a):
     a = np.trim_zeros(np.asarray(a, dtype=float), "b")
     b = np.trim_zeros(np.asarray(b, dtype=float), "b")
-    nz = np.flatnonzero(b != 0)
-    nk = int(nz[0]) if nz.size else 0
+    nk = _delay_of(b)
     return LinearBlock(a.size - 1, max(b.size - nk, 1), nk)
 
 
