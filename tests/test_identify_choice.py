@@ -214,3 +214,56 @@ def test_wiener_hammerstein_splits_the_blas_of_every_delay():
         seen = {int(np.flatnonzero(np.abs(b) > 1e-12)[0]) for v in blas.values()
                 for b, _ in v}
         assert seen == expect, (delays, seen)
+
+
+def _exp_hammerstein(rng, holdout_gain):
+    """A diode-like Hammerstein record whose hold-out is `holdout_gain` times louder, and the
+    exact model of it with a linear tail on the fit part's input range."""
+    from retrocost.methods.identification.measured.initial_state import LeadIn
+    from retrocost.methods.identification.measured.map_fit import map_template
+
+    n, n_fit, vt = 3000, 2000, 0.5
+    u = _input(rng, n)
+    u /= np.std(u)
+    u[n_fit:] *= holdout_gain
+    y = sps.lfilter(B, A, vt * (np.exp(u / vt) - 1.0))
+    lo, hi = float(u[:n_fit].min()), float(u[:n_fit].max())
+    fm = map_template("exp", 1, u[:n_fit], lo, hi, tail="linear", atom_x=(1.0 / vt,))
+    X = np.column_stack([fm.basis(u[:n_fit]), np.ones(n_fit)])
+    coef = np.linalg.lstsq(X, vt * (np.exp(u[:n_fit] / vt) - 1.0), rcond=None)[0]
+    st = HammersteinOE(2, 2, 1, fm)
+    gain = sum(B) / sum(A)
+    th = np.concatenate([st.block.theta_of(B, A), coef[:-1], fm.atom_params, [gain * coef[-1]]])
+    wrapped = LeadIn(st, 0, 1, 1.0, levels=np.zeros(1))
+    label = {"order": 2, "nk": 1, "degree": "exp", "tail": "linear", "start": "least-squares"}
+    ctx = {"refine": True}
+    return u, y, n_fit, idm._score((label, wrapped, th), u, y, n_fit, 0, ctx, 0), ctx
+
+
+def test_the_tail_is_chosen_on_the_holdout_after_refinement():
+    # the map stage chose a linear tail; the hold-out leaves the fit part's range, where the
+    # exponential's own continuation is exact and the tangent is not
+    u, y, n_fit, row, ctx = _exp_hammerstein(np.random.default_rng(4), 1.3)
+    assert u[n_fit:].max() > u[:n_fit].max()
+    assert row[0]["holdout_rms"] > 1e-3 * np.std(y)
+    (new, st, _), = idm._retail([row], u, y, n_fit, 0, ctx)
+    assert new["tail"] == "poly" and new["tail_from"] == "hold-out"
+    assert st.inner.fmap.tail == "poly"
+    assert new["holdout_rms"] < 1e-9 * np.std(y)
+
+
+def test_the_refined_map_decides_the_tail_when_the_holdout_cannot_tell():
+    # a hold-out inside the fit part's range scores every tail the same; the exponential's
+    # central part then predicts its ends with its own continuation, not with the tangent
+    u, y, n_fit, row, ctx = _exp_hammerstein(np.random.default_rng(4), 0.5)
+    assert u[n_fit:].max() < u[:n_fit].max() and u[n_fit:].min() > u[:n_fit].min()
+    (new, st, _), = idm._retail([row], u, y, n_fit, 0, ctx)
+    assert new["holdout_rms"] == row[0]["holdout_rms"]
+    assert new["tail"] == "poly" and new["tail_from"].startswith("amplitude")
+    # a tail the hold-out refuses is not taken back by the refined map's test
+    u, y, n_fit, row, ctx = _exp_hammerstein(np.random.default_rng(4), 1.3)
+    wrong = idm._score((dict(row[0], tail="constant"),
+                        row[1].rewrap(row[1].inner.with_tail("constant")), row[2]),
+                       u, y, n_fit, 0, ctx, 0)
+    (new, _, _), = idm._retail([wrong], u, y, n_fit, 0, ctx)
+    assert new["tail"] == "poly" and new["tail_from"] == "hold-out"

@@ -172,6 +172,13 @@ class _Structure:
         """The same structure with other maps {"coef": fmap, "gcoef": gmap}."""
         raise NotImplementedError
 
+    def with_tail(self, tail: str):
+        """The same structure with its map (not an input map) continued by `tail` beyond
+        its data range; the parameters are unchanged."""
+        st = self._rebuilt({"coef": self.fmap.with_tail(tail)})
+        st.scale = self.scale
+        return st
+
     def with_free_knots(self, theta):
         """(structure, theta): the same model with the knots of its maps free (parameters
         of the refinement); the structure itself when they are already free or absent."""

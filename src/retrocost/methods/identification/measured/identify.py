@@ -38,8 +38,9 @@ from .block_structures import (BLOCK_STRUCTURES, FeedbackOE, HammersteinOE, Line
                                LinearOE, WienerHammersteinOE, WienerOE)
 from .identified_model import IdentifiedModel, Stage
 from .initial_state import LEAD_IN_MAX, DataStart, LeadIn, lead_in_length
-from .map_fit import atom_grid, atom_scaled, fit_map, map_name, map_template
-from .poly_map import PolynomialMap, poly_basis
+from .map_fit import (atom_grid, atom_scaled, fit_map, map_name, map_template,
+                      tail_extrapolation)
+from .poly_map import TAILS, PolynomialMap, poly_basis
 from .reconstruction import RECON_SAMPLES, impulse_length, reconstruct_hidden
 from .refine import lstsq, refine_oe, rms
 from .structure_names import resolve_structure
@@ -903,6 +904,59 @@ def _screen_nfev(ctx, n_s):
     return int(min(max(n, SCREEN_NFEV), ctx["select_nfev"]))
 
 
+def _ranked(rows):
+    """Indices of the best row of each (order, delay, map, split, input map), best first
+    (refused rows left out): candidates that differ only by their start."""
+    best = {}
+    for i, r in enumerate(rows):
+        if r[1] is None or not np.isfinite(r[0]["holdout_rms"]):
+            continue
+        key = tuple(str(r[0].get(k)) for k in ("order", "nk", "degree", "split", "input_map"))
+        if key not in best or r[0]["holdout_rms"] < rows[best[key]][0]["holdout_rms"]:
+            best[key] = i
+    return sorted(best.values(), key=lambda i: rows[i][0]["holdout_rms"])
+
+
+#: The best refined candidates (`_ranked`) whose map is tried with the other tails.
+TAIL_KEPT = 4
+
+
+def _retail(rows, u, y, n_fit, skip, ctx):
+    """The best refined candidates with the tail of their map chosen again.
+
+    The map stage chose each tail on reconstructed pairs (`map_fit.fit_map`'s amplitude
+    hold-out); the refined model is better evidence. The tail acts only beyond the fit
+    part's range, so the parameters stay as they are and each tail costs one simulation.
+    The tails scoring within `MODEL_TOLERANCE` of the best on the hold-out (all of them,
+    when the hold-out stays inside the range) are told apart by the amplitude hold-out of
+    the refined map itself (`map_fit.tail_extrapolation`): how well its central part,
+    continued by the tail, predicts its ends. A changed row says ``tail_from``.
+    """
+    out = list(rows)
+    for i in _ranked(rows)[:TAIL_KEPT]:
+        row, st, th = rows[i]
+        inner = getattr(st, "inner", st)
+        fm = inner.static_map(st.split(th)[0])
+        ext = tail_extrapolation(fm, nuisance=2 if inner.name == "feedback" else 1)
+        lab = {k: v for k, v in row.items() if k not in ("holdout_rms", "fit_rms", "refused")}
+        scored = {fm.tail: rows[i]}
+        for tail in TAILS:
+            if tail not in scored:
+                scored[tail] = _score((dict(lab, tail=tail), st.rewrap(inner.with_tail(tail)),
+                                       th), u, y, n_fit, skip, ctx, 0)
+        best = min(r[0]["holdout_rms"] for r in scored.values())
+        if not np.isfinite(best):
+            continue
+        ok = [t for t, r in scored.items() if r[0]["holdout_rms"] <= (1 + MODEL_TOLERANCE) * best]
+        tail = min(ok, key=lambda t: (ext[t], scored[t][0]["holdout_rms"]))
+        if tail != fm.tail:
+            new_row = scored[tail][0]
+            new_row["tail_from"] = ("hold-out" if len(ok) == 1 else
+                                    "amplitude hold-out of the refined map")
+            out[i] = scored[tail]
+    return out
+
+
 def _finish(rows, u, y, n_fit, skip, ctx):
     """Refine the best screened candidates further, the knots of their maps freed.
 
@@ -917,14 +971,7 @@ def _finish(rows, u, y, n_fit, skip, ctx):
         return rows
     n_s = _screen_length(n_fit, skip)
     rest = ctx["select_nfev"] - _screen_nfev(ctx, n_s)
-    best = {}
-    for i, r in enumerate(rows):
-        if r[1] is None or not np.isfinite(r[0]["holdout_rms"]):
-            continue
-        key = tuple(str(r[0].get(k)) for k in ("order", "nk", "degree", "split", "input_map"))
-        if key not in best or r[0]["holdout_rms"] < rows[best[key]][0]["holdout_rms"]:
-            best[key] = i
-    ranked = sorted(best.values(), key=lambda i: rows[i][0]["holdout_rms"])
+    ranked = _ranked(rows)
     keep = ranked[:REFINE_KEPT]
     for kind in ("spline", "pwl"):
         i = next((i for i in ranked if kind in (rows[i][0].get("degree"),
@@ -1089,7 +1136,7 @@ def _identify_nonlinear(structure, u, y, dt, ctx):
                 ctx, lv_bla, rows)
     starts_table = [{k: r[0].get(k) for k in ("order", "nk", "degree", "tail", "start",
                                                "split", "start_fit_rms")} for r in rows]
-    rows = _finish(rows, u, y, n_fit, skip, ctx)
+    rows = _retail(_finish(rows, u, y, n_fit, skip, ctx), u, y, n_fit, skip, ctx)
     # stage (c): the start at the BLA's order and delay (all starts for Wiener-Hammerstein)
     c_rows = [r for r in rows if r[0]["order"] == choice.order and r[0]["nk"] == choice.nk]
     best_c = min(c_rows or rows, key=lambda r: r[0]["start_rms"])

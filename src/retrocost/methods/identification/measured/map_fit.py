@@ -29,7 +29,7 @@ from .refine import lstsq, rms
 
 __all__ = ["fit_map", "MapFit", "INNER", "CV_FOLDS", "RIDGE", "SPLINE_KNOTS", "PWL_KNOTS",
            "map_basis", "map_template", "map_name", "atom_grid", "atom_scaled",
-           "atom_physical"]
+           "atom_physical", "tail_extrapolation"]
 
 #: Central fraction of the argument's range used to fit the map in the extrapolation test.
 INNER = 0.8
@@ -123,6 +123,43 @@ def map_name(spec) -> str:
     return {"spline": f"cubic spline ({SPLINE_KNOTS} knots)",
             "pwl": f"piecewise linear ({PWL_KNOTS} knots)",
             "exp": "exponential", "tanh": "saturation (tanh)"}.get(spec, str(spec))
+
+
+def tail_extrapolation(fm, *, nuisance: int = 1, inner: float = INNER, points: int = 201,
+                       ridge: float = RIDGE, tails=TAILS) -> dict:
+    """The amplitude hold-out of a fitted map on its own values, per tail.
+
+    The map's basis (its powers, knots and atom parameters as they are) is refitted to the
+    map on the central `inner` fraction of its range, continued by each tail, and scored
+    against the map on the rest of the range: RMS over `points` evenly spaced arguments.
+    `fit_map` runs the same test on reconstructed pairs; a map refined through the whole
+    model is better evidence of the shape its tail continues. The nuisance powers
+    0..nuisance-1 (a constant; for a feedback map also the linear term, which belongs to
+    the linear part) continue as themselves.
+
+    Returns
+    -------
+    dict tail -> float
+        Extrapolation RMS error, in the map's output units (inf when the fit fails).
+    """
+    x = np.linspace(fm.lo, fm.hi, int(points))
+    f = fm.evaluate(x)
+    ih = inner * fm.half
+    inside = np.abs(x - fm.centre) <= ih
+    ap = atom_scaled(fm.atom, atom_physical(fm), fm.centre, ih)
+    N = poly_basis(x, range(nuisance), fm.centre, ih, "poly")
+    out = {}
+    for tail in tails:
+        B = poly_basis(x, fm.degrees, fm.centre, ih, tail, knots=fm.knots,
+                       knot_power=fm.knot_power, atom=fm.atom, atom_params=ap)
+        D = np.hstack([B, N])
+        try:
+            c = _lstsq(D[inside], f[inside], ridge)
+            err = rms(np.einsum("ki,i->k", D[~inside], c) - f[~inside])
+        except (np.linalg.LinAlgError, ValueError):
+            err = np.inf
+        out[tail] = float(err) if np.isfinite(err) else np.inf
+    return out
 
 
 def _lstsq(B, v, ridge):

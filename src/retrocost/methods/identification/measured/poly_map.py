@@ -280,6 +280,13 @@ class PolynomialMap:
                              knot_power=self.knot_power, free_knots=self.free_knots,
                              atom=self.atom, atom_params=ap)
 
+    def with_tail(self, tail: str) -> "PolynomialMap":
+        """The same map continued by another tail beyond its data range (`TAILS`)."""
+        return PolynomialMap(self.coef, self.degrees, self.lo, self.hi, tail=tail,
+                             offset=self.offset, knots=self.knots, knot_power=self.knot_power,
+                             free_knots=self.free_knots, atom=self.atom,
+                             atom_params=self.atom_params)
+
     def freed(self, params=None):
         """(map, params): the same map with free knots, and `params` (default its own) in
         the layout of the freed map."""
