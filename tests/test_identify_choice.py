@@ -182,19 +182,30 @@ def test_a_failing_candidate_is_refused_not_raised():
     assert row["holdout_rms"] == np.inf and "coef" in row["refused"]
 
 
-def test_a_candidate_unstable_beyond_the_data_range_is_refused():
+@pytest.mark.parametrize("c3", [-0.1, 0.1])
+def test_a_candidate_unstable_beyond_the_data_range_is_refused(c3):
     # A alone unstable (root 1.05) and a constant-tailed map: the loop is open beyond
-    # the map's range, so the candidate is refused with the reason whatever it scores
+    # the map's range. With c3 = -0.1 the tangent tail closes it (the loop linearised at
+    # the map's end slopes is stable): the candidate is kept with that tail. With c3 = 0.1
+    # no tail does, and the candidate is refused with the reason whatever it scores.
+    from retrocost.methods.identification.measured.poly_map import TAILS
+
     rng = np.random.default_rng(2)
     u = _input(rng, 300)
     y = sps.lfilter(B, A, u)
-    fm = PolynomialMap([0.0, -0.1], [2, 3], y.min(), y.max(), tail="constant")
+    fm = PolynomialMap([0.0, c3], [2, 3], y.min(), y.max(), tail="constant")
     st = FeedbackOE(1, 1, 1, 1, fm)
-    th = np.r_[-1.05, 0.1, 1.0, 0.0, -0.1, 0.0]
+    th = np.r_[-1.05, 0.1, 1.0, 0.0, c3, 0.0]
     assert not st.stable(th)
-    row, _, _ = idm._score(({"order": 1}, st, th), u, y, 240, 5,
-                           {"refine": False, "select_nfev": 0})
-    assert row["holdout_rms"] == np.inf and "unstable" in row["refused"]
+    stable = [t for t in TAILS if st.with_tail(t).stable(th)]
+    assert stable == (["linear"] if c3 < 0 else [])
+    row, st2, _ = idm._score(({"order": 1, "tail": "constant"}, st, th), u, y, 240, 5,
+                             {"refine": False, "select_nfev": 0})
+    if stable:
+        assert np.isfinite(row["holdout_rms"]) and "refused" not in row
+        assert row["tail"] == "linear" == st2.fmap.tail and row["tail_from"] == "stability"
+    else:
+        assert row["holdout_rms"] == np.inf and "unstable" in row["refused"]
 
 
 def test_wiener_hammerstein_splits_the_blas_of_every_delay():

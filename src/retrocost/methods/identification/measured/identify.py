@@ -738,8 +738,8 @@ def _score(cand, u, y, n_fit, skip, ctx, nfev=None, n_refine=None):
             th = res.theta
             row["nfev"] = row.get("nfev", 0) + res.nfev
         if not st.stable(th):
-            raise ValueError("unstable: " + UNSTABLE_REASON.get(getattr(st, "inner", st).name,
-                                                                 UNSTABLE_REASON[None]))
+            st = _stable_tail(st, th, u, y, n_fit)
+            row.update(tail=getattr(st, "inner", st).fmap.tail, tail_from="stability")
         with np.errstate(over="ignore", invalid="ignore"):
             yh = st.simulate(th, u)
         row["holdout_rms"] = rms(yh[n_fit:] - y[n_fit:])
@@ -751,6 +751,34 @@ def _score(cand, u, y, n_fit, skip, ctx, nfev=None, n_refine=None):
         row["holdout_rms"] = np.inf
         row.setdefault("refused", "the simulation diverged on the hold-out")
     return row, st, th
+
+
+def _with_tail(st, tail):
+    """A candidate's structure (wrapped or not) with its map continued by `tail`."""
+    inner = getattr(st, "inner", st)
+    new = inner.with_tail(tail)
+    return st.rewrap(new) if inner is not st else new
+
+
+def _stable_tail(st, th, u, y, n_fit):
+    """The candidate with the other tail of its map that keeps it stable and scores best on
+    the hold-out (a feedback loop linearised at the tangent of a steep map's end is
+    unstable; a constant or the map's own continuation may not be). Raises ValueError
+    (the candidate is refused) when no tail does, or the blocks themselves are unstable."""
+    inner = getattr(st, "inner", st)
+    alts = [_with_tail(st, t) for t in TAILS if t != inner.fmap.tail] \
+        if inner.name == "feedback" else []
+    best, err = None, np.inf
+    for alt in alts:
+        if not alt.stable(th):
+            continue
+        with np.errstate(over="ignore", invalid="ignore"):
+            e = rms(alt.simulate(th, u)[n_fit:] - y[n_fit:])
+        if e < err or best is None:
+            best, err = alt, e
+    if best is None:
+        raise ValueError("unstable: " + UNSTABLE_REASON.get(inner.name, UNSTABLE_REASON[None]))
+    return best
 
 
 #: Why a candidate whose blocks are unstable is refused (`_score`).
@@ -904,6 +932,11 @@ def _screen_nfev(ctx, n_s):
     return int(min(max(n, SCREEN_NFEV), ctx["select_nfev"]))
 
 
+def _key(row):
+    """What a candidate is, its start aside: (order, delay, map, split, input map)."""
+    return tuple(str(row.get(k)) for k in ("order", "nk", "degree", "split", "input_map"))
+
+
 def _ranked(rows):
     """Indices of the best row of each (order, delay, map, split, input map), best first
     (refused rows left out): candidates that differ only by their start."""
@@ -911,13 +944,14 @@ def _ranked(rows):
     for i, r in enumerate(rows):
         if r[1] is None or not np.isfinite(r[0]["holdout_rms"]):
             continue
-        key = tuple(str(r[0].get(k)) for k in ("order", "nk", "degree", "split", "input_map"))
+        key = _key(r[0])
         if key not in best or r[0]["holdout_rms"] < rows[best[key]][0]["holdout_rms"]:
             best[key] = i
     return sorted(best.values(), key=lambda i: rows[i][0]["holdout_rms"])
 
 
-#: The best refined candidates (`_ranked`) whose map is tried with the other tails.
+#: The candidates of the best (order, delay, map, split, input map) (`_ranked`; every
+#: start of each) whose map is tried with the other tails.
 TAIL_KEPT = 4
 
 
@@ -933,8 +967,10 @@ def _retail(rows, u, y, n_fit, skip, ctx):
     continued by the tail, predicts its ends. A changed row says ``tail_from``.
     """
     out = list(rows)
-    for i in _ranked(rows)[:TAIL_KEPT]:
-        row, st, th = rows[i]
+    keys = {_key(rows[i][0]) for i in _ranked(rows)[:TAIL_KEPT]}
+    for i, (row, st, th) in enumerate(rows):
+        if st is None or not np.isfinite(row["holdout_rms"]) or _key(row) not in keys:
+            continue
         inner = getattr(st, "inner", st)
         fm = inner.static_map(st.split(th)[0])
         ext = tail_extrapolation(fm, nuisance=2 if inner.name == "feedback" else 1)
@@ -942,8 +978,8 @@ def _retail(rows, u, y, n_fit, skip, ctx):
         scored = {fm.tail: rows[i]}
         for tail in TAILS:
             if tail not in scored:
-                scored[tail] = _score((dict(lab, tail=tail), st.rewrap(inner.with_tail(tail)),
-                                       th), u, y, n_fit, skip, ctx, 0)
+                scored[tail] = _score((dict(lab, tail=tail), _with_tail(st, tail), th),
+                                      u, y, n_fit, skip, ctx, 0)
         best = min(r[0]["holdout_rms"] for r in scored.values())
         if not np.isfinite(best):
             continue
