@@ -34,19 +34,22 @@ def test_tail_extrapolation_of_a_refined_map_prefers_the_continuation_of_its_sha
     from retrocost.methods.identification.measured.map_fit import tail_extrapolation
     from retrocost.methods.identification.measured.poly_map import PolynomialMap
 
-    # an exponential atom (its own continuation is exact), a cubic (the polynomial itself),
-    # a ramp from a hinge (its tangent: the constant tail is wrong)
+    # an exponential atom: its own continuation (the polynomial tail) is exact, the
+    # tangent and the end value are not
     exp_map = PolynomialMap([0.3, 2.0], [1], -2.0, 3.0, tail="linear", atom="exp",
                             atom_params=[4.0])
+    ext = tail_extrapolation(exp_map)
+    assert min(ext, key=ext.get) == "poly", ext
+    assert ext["poly"] < 1e-6 * np.max(np.abs(exp_map(np.linspace(-2.0, 3.0, 50))))
+    assert min(ext["linear"], ext["constant"]) > 1e-3
+    # a knot near the end (a corner the central part does not see): the test has evidence
+    sat = PolynomialMap([0.0, 1.0, -1.0], [1], -1.0, 1.0, tail="poly", knots=[-0.95, 0.9],
+                        knot_power=3)
+    ext = tail_extrapolation(sat)
+    assert set(ext) == {"poly", "linear", "constant"} and all(np.isfinite(list(ext.values())))
+    # a polynomial, or a spline with every knot in the central part, reproduces itself by its
+    # own continuation whatever the truth beyond: no evidence
     cubic = PolynomialMap([1.0, 0.0, 0.5], [1, 2, 3], -1.0, 1.0, tail="linear")
-    ramp = PolynomialMap([0.0, 1.0], [1], -1.0, 1.0, tail="poly", knots=[0.2], knot_power=1)
-    for fm, best in ((exp_map, "poly"), (cubic, "poly")):
-        ext = tail_extrapolation(fm)
-        assert min(ext, key=ext.get) == best, ext
-        assert ext[best] < 1e-6 * np.max(np.abs(fm(np.linspace(fm.lo, fm.hi, 50))))
-        assert min(v for t, v in ext.items() if t != best) > 1e-3
-    ext = tail_extrapolation(ramp)
-    assert ext["linear"] < 1e-6 and ext["constant"] > 0.05
-    # a feedback map: the linear term continues as itself (a nuisance column)
-    ext = tail_extrapolation(cubic.with_coef([0.0, 0.0, 0.5]), nuisance=2)
-    assert ext["poly"] < 1e-6
+    inner_knots = PolynomialMap([1.0, 0.0, 0.0, 0.3, -0.2], [1, 2, 3], -1.0, 1.0,
+                                tail="constant", knots=[-0.3, 0.4])
+    assert tail_extrapolation(cubic) == {} == tail_extrapolation(inner_knots)

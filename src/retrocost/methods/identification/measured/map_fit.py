@@ -137,14 +137,23 @@ def tail_extrapolation(fm, *, nuisance: int = 1, inner: float = INNER, points: i
     0..nuisance-1 (a constant; for a feedback map also the linear term, which belongs to
     the linear part) continue as themselves.
 
+    The test is evidence only where the map has a shape its central part does not fix:
+    an atom (a parametric shape, continued as itself by the polynomial tail) or a knot
+    beyond the central part. A polynomial, or a spline whose knots are all inside it, is
+    reproduced exactly by its own polynomial continuation whatever the truth beyond:
+    there the result is empty.
+
     Returns
     -------
     dict tail -> float
-        Extrapolation RMS error, in the map's output units (inf when the fit fails).
+        Extrapolation RMS error, in the map's output units (inf when the fit fails); empty
+        when the test is no evidence.
     """
+    ih = inner * fm.half
+    if fm.atom is None and not np.any(np.abs(fm.knots - fm.centre) > ih):
+        return {}
     x = np.linspace(fm.lo, fm.hi, int(points))
     f = fm.evaluate(x)
-    ih = inner * fm.half
     inside = np.abs(x - fm.centre) <= ih
     ap = atom_scaled(fm.atom, atom_physical(fm), fm.centre, ih)
     N = poly_basis(x, range(nuisance), fm.centre, ih, "poly")
