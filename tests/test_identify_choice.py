@@ -227,9 +227,10 @@ def test_wiener_hammerstein_splits_the_blas_of_every_delay():
         assert seen == expect, (delays, seen)
 
 
-def _exp_hammerstein(rng, holdout_gain):
-    """A diode-like Hammerstein record whose hold-out is `holdout_gain` times louder, and the
-    exact model of it with a linear tail on the fit part's input range."""
+def _exp_hammerstein(rng, holdout_gain, spec="exp", tail="linear"):
+    """A diode-like Hammerstein record (a cubic one with ``spec=3``) whose hold-out is
+    `holdout_gain` times louder, and the exact model of it with `tail` on the fit part's
+    input range."""
     from retrocost.methods.identification.measured.initial_state import LeadIn
     from retrocost.methods.identification.measured.map_fit import map_template
 
@@ -237,16 +238,17 @@ def _exp_hammerstein(rng, holdout_gain):
     u = _input(rng, n)
     u /= np.std(u)
     u[n_fit:] *= holdout_gain
-    y = sps.lfilter(B, A, vt * (np.exp(u / vt) - 1.0))
+    f = (lambda x: vt * (np.exp(x / vt) - 1.0)) if spec == "exp" else (lambda x: x + 0.3 * x ** 3)
+    y = sps.lfilter(B, A, f(u))
     lo, hi = float(u[:n_fit].min()), float(u[:n_fit].max())
-    fm = map_template("exp", 1, u[:n_fit], lo, hi, tail="linear", atom_x=(1.0 / vt,))
+    fm = map_template(spec, 1, u[:n_fit], lo, hi, tail=tail, atom_x=(1.0 / vt,))
     X = np.column_stack([fm.basis(u[:n_fit]), np.ones(n_fit)])
-    coef = np.linalg.lstsq(X, vt * (np.exp(u[:n_fit] / vt) - 1.0), rcond=None)[0]
+    coef = np.linalg.lstsq(X, f(u[:n_fit]), rcond=None)[0]
     st = HammersteinOE(2, 2, 1, fm)
     gain = sum(B) / sum(A)
     th = np.concatenate([st.block.theta_of(B, A), coef[:-1], fm.atom_params, [gain * coef[-1]]])
     wrapped = LeadIn(st, 0, 1, 1.0, levels=np.zeros(1))
-    label = {"order": 2, "nk": 1, "degree": "exp", "tail": "linear", "start": "least-squares"}
+    label = {"order": 2, "nk": 1, "degree": spec, "tail": tail, "start": "least-squares"}
     ctx = {"refine": True}
     return u, y, n_fit, idm._score((label, wrapped, th), u, y, n_fit, 0, ctx, 0), ctx
 
@@ -278,3 +280,17 @@ def test_the_refined_map_decides_the_tail_when_the_holdout_cannot_tell():
                        u, y, n_fit, 0, ctx, 0)
     (new, _, _), = idm._retail([wrong], u, y, n_fit, 0, ctx)
     assert new["tail"] == "poly" and new["tail_from"] == "hold-out"
+
+
+def test_a_polynomial_tail_the_refined_map_cannot_test_is_kept():
+    # a cubic reproduces itself by its own continuation: with the hold-out inside the range
+    # nothing tells its polynomial tail from the others, and the row keeps it; a linear tail
+    # on the same map is told from the end value (the cubic keeps rising) and kept too
+    for tail in ("poly", "linear"):
+        u, y, n_fit, row, ctx = _exp_hammerstein(np.random.default_rng(4), 0.5, 3, tail)
+        assert row[0]["holdout_rms"] < 1e-9 * np.std(y)
+        (new, _, _), = idm._retail([row], u, y, n_fit, 0, ctx)
+        assert new is row[0]
+    u, y, n_fit, row, ctx = _exp_hammerstein(np.random.default_rng(4), 0.5, 3, "constant")
+    (new, _, _), = idm._retail([row], u, y, n_fit, 0, ctx)
+    assert new["tail"] == "linear" and new["tail_from"].startswith("amplitude")

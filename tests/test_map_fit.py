@@ -48,8 +48,11 @@ def test_tail_extrapolation_of_a_refined_map_prefers_the_continuation_of_its_sha
     ext = tail_extrapolation(sat)
     assert set(ext) == {"poly", "linear", "constant"} and all(np.isfinite(list(ext.values())))
     # a polynomial, or a spline with every knot in the central part, reproduces itself by its
-    # own continuation whatever the truth beyond: no evidence
-    cubic = PolynomialMap([1.0, 0.0, 0.5], [1, 2, 3], -1.0, 1.0, tail="linear")
+    # own continuation whatever the truth beyond: its polynomial tail is not tested, the
+    # tangent and the end value are (a cubic keeps rising: the tangent is closer)
+    cubic = PolynomialMap([1.0, 0.0, 0.5], [1, 2, 3], -1.0, 1.0, tail="constant")
     inner_knots = PolynomialMap([1.0, 0.0, 0.0, 0.3, -0.2], [1, 2, 3], -1.0, 1.0,
                                 tail="constant", knots=[-0.3, 0.4])
-    assert tail_extrapolation(cubic) == {} == tail_extrapolation(inner_knots)
+    for fm in (cubic, inner_knots):
+        ext = tail_extrapolation(fm)
+        assert set(ext) == {"linear", "constant"} and ext["linear"] < ext["constant"], ext

@@ -964,9 +964,9 @@ def _retail(rows, u, y, n_fit, skip, ctx):
     The tails scoring within `MODEL_TOLERANCE` of the best on the hold-out (all of them,
     when the hold-out stays inside the range) are told apart by the amplitude hold-out of
     the refined map itself (`map_fit.tail_extrapolation`): how well its central part,
-    continued by the tail, predicts its ends. Where that is no evidence (a polynomial, a
-    spline with no knot near its ends) the row's tail stays. A changed row says
-    ``tail_from``.
+    continued by the tail, predicts its ends. That test does not tell the polynomial tail
+    of a polynomial (or of a spline with no knot near its ends) from the others: a row
+    with that tail keeps it. A changed row says ``tail_from``.
     """
     out = list(rows)
     keys = {_key(rows[i][0]) for i in _ranked(rows)[:TAIL_KEPT]}
@@ -986,8 +986,11 @@ def _retail(rows, u, y, n_fit, skip, ctx):
         if not np.isfinite(best):
             continue
         ok = [t for t, r in scored.items() if r[0]["holdout_rms"] <= (1 + MODEL_TOLERANCE) * best]
-        tail = min(ok, key=lambda t: (ext.get(t, 0.0), t != fm.tail,
-                                      scored[t][0]["holdout_rms"]))
+        tested = [t for t in ok if t in ext]
+        if fm.tail in ok and fm.tail not in ext or not tested:
+            tail = fm.tail if fm.tail in ok else min(ok, key=lambda t: scored[t][0]["holdout_rms"])
+        else:
+            tail = min(tested, key=lambda t: (ext[t], scored[t][0]["holdout_rms"]))
         if tail != fm.tail:
             new_row = scored[tail][0]
             new_row["tail_from"] = ("amplitude hold-out of the refined map"

@@ -137,21 +137,22 @@ def tail_extrapolation(fm, *, nuisance: int = 1, inner: float = INNER, points: i
     0..nuisance-1 (a constant; for a feedback map also the linear term, which belongs to
     the linear part) continue as themselves.
 
-    The test is evidence only where the map has a shape its central part does not fix:
-    an atom (a parametric shape, continued as itself by the polynomial tail) or a knot
-    beyond the central part. A polynomial, or a spline whose knots are all inside it, is
-    reproduced exactly by its own polynomial continuation whatever the truth beyond:
-    there the result is empty.
+    The map's ends were fitted to the data there, so the test tells a tangent from an end
+    value. It tells the polynomial tail from them only where the map has a shape its
+    central part does not fix: an atom (a parametric shape, which that tail continues as
+    itself) or a knot beyond the central part. A polynomial, or a spline whose knots are
+    all inside it, is reproduced exactly by its own continuation whatever the truth
+    beyond: there the polynomial tail is not tested (not in the result).
 
     Returns
     -------
     dict tail -> float
-        Extrapolation RMS error, in the map's output units (inf when the fit fails); empty
-        when the test is no evidence.
+        Extrapolation RMS error of each tested tail, in the map's output units (inf when
+        the fit fails).
     """
     ih = inner * fm.half
     if fm.atom is None and not np.any(np.abs(fm.knots - fm.centre) > ih):
-        return {}
+        tails = [t for t in tails if t != "poly"]
     x = np.linspace(fm.lo, fm.hi, int(points))
     f = fm.evaluate(x)
     inside = np.abs(x - fm.centre) <= ih
