@@ -294,3 +294,68 @@ def test_a_polynomial_tail_the_refined_map_cannot_test_is_kept():
     u, y, n_fit, row, ctx = _exp_hammerstein(np.random.default_rng(4), 0.5, 3, "constant")
     (new, _, _), = idm._retail([row], u, y, n_fit, 0, ctx)
     assert new["tail"] == "linear" and new["tail_from"].startswith("amplitude")
+
+
+def test_the_wiener_hammerstein_order_search_goes_one_order_further(monkeypatch):
+    # hold-out scores by order: the BLA's order (1) and the next (2) score the same, the
+    # third pays. The other structures stop after one order that does not pay; the
+    # Wiener-Hammerstein splits (candidates built per BLA order by `source`) go one further
+    # (a steep map hides one block's poles)
+    scores = {1: 10.0, 2: 10.0, 3: 1.0, 4: 1.0, 5: 1.0, 6: 0.5}
+
+    def fake_screen(group, u, y, n_fit, skip, ctx, lv, rows_out):
+        rows_out.extend(({"order": c[0]["order"], "holdout_rms": scores[c[0]["order"]]},
+                         None, None) for c in group)
+
+    monkeypatch.setattr(idm, "_screen", fake_screen)
+    cands = [({"order": n}, None, None, None) for n in scores]
+    rows = []
+    idm._screen_orders(cands, None, None, 0, 0, {}, None, rows, 1, None)
+    assert [r[0]["order"] for r in rows] == [1, 2]
+    rows = []
+    source = (sorted(scores), lambda n: [({"order": n}, None, None, None)])
+    idm._screen_orders([], None, None, 0, 0, {}, None, rows, 1, None, source=source)
+    assert [r[0]["order"] for r in rows] == [1, 2, 3, 4, 5]
+
+
+def test_an_exponential_whose_rate_ran_away_is_refused():
+    # the refinement can run an exponential atom's rate to a spike at the end of its range
+    # (a tanks twin: 5e49); in range it fits, its tangent tail is astronomic
+    u, y, n_fit, row, ctx = _exp_hammerstein(np.random.default_rng(4), 1.0)
+    assert np.isfinite(row[0]["holdout_rms"])
+    _, st, th = row
+    inner = st.inner
+    sl = inner.slices["coef"]
+    th2 = th.copy()
+    th2[sl.stop - 1] = 1.5 * idm.EXP_RATE_MAX          # the atom's (scaled) rate
+    assert inner.static_map(th2[:inner.ntheta]).atom_params[0] > idm.EXP_RATE_MAX
+    new, _, _ = idm._score((dict(row[0]), st, th2), u, y, n_fit, 0, ctx, 0)
+    assert new["holdout_rms"] == np.inf and "ran away" in new["refused"]
+
+
+def test_a_final_refinement_that_breaks_the_model_is_not_kept(monkeypatch):
+    # the last refinement (whole record) returns an unstable A: the chosen candidate's
+    # parameters are kept, with a warning and a stage that says so
+    from retrocost.methods.identification.measured.refine import RefineResult
+
+    rng = np.random.default_rng(0)
+    u = _input(rng, 1500)
+    y = sps.lfilter(B, A, u + 0.3 * u ** 3)
+    real = idm.refine_oe
+
+    def broken_last(st, th, uu, yy, **kw):
+        res = real(st, th, uu, yy, **kw)
+        if len(yy) == len(y) and getattr(st, "inner", st).name == "hammerstein":
+            bad = res.theta.copy()
+            bad[0] = -2.5                                # A = 1 - 2.5 q^-1 + ...
+            res = RefineResult(bad, res.rms, res.rms0, res.nfev, res.njev, res.message)
+        return res
+
+    monkeypatch.setattr(idm, "refine_oe", broken_last)
+    with pytest.warns(idm.IdentificationWarning, match="final refinement was not kept"):
+        m = rc.identify(u, y, "hammerstein", degree=3, progress=False, select_nfev=10,
+                        max_nfev=10)
+    st = [s for s in m.stages if s.name == "refinement"][0]
+    assert st.details["kept"] is False and "unstable" in st.description
+    assert all(np.all(np.abs(tf.poles()) < 1.0) for tf in m.linear_blocks)
+    assert np.all(np.isfinite(m.simulate(u)))

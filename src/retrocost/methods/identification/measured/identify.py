@@ -737,6 +737,8 @@ def _score(cand, u, y, n_fit, skip, ctx, nfev=None, n_refine=None):
             res = refine_oe(st, th, u[:n_refine], y[:n_refine], skip=skip, max_nfev=nfev)
             th = res.theta
             row["nfev"] = row.get("nfev", 0) + res.nfev
+        if _runaway_atom(st, th):
+            raise ValueError(RUNAWAY_REASON)
         if not st.stable(th):
             st = _stable_tail(st, th, u, y, n_fit)
             row.update(tail=getattr(st, "inner", st).fmap.tail, tail_from="stability")
@@ -751,6 +753,23 @@ def _score(cand, u, y, n_fit, skip, ctx, nfev=None, n_refine=None):
         row["holdout_rms"] = np.inf
         row.setdefault("refused", "the simulation diverged on the hold-out")
     return row, st, th
+
+
+#: Largest rate of an exponential atom, in units of its map range's half width. Beyond it
+#: the atom is a spike at the end of the range (at 50 it is exp(-5) a tenth of the range
+#: before its end, exp(-50) at the centre): a corner the refinement ran to, not a map, and
+#: its tangent tail is astronomic (a tanks twin: rate 5e49, a test run at 1e104).
+EXP_RATE_MAX = 50.0
+RUNAWAY_REASON = (f"the exponential map's rate ran away (above {EXP_RATE_MAX:g} per half "
+                  "range): a spike at the end of its range, not a map")
+
+
+def _runaway_atom(st, th):
+    """True when the map of a candidate (parameters th) is an exponential beyond
+    `EXP_RATE_MAX`."""
+    inner = getattr(st, "inner", st)
+    fm = inner.static_map(np.asarray(th, dtype=float)[:inner.ntheta])
+    return fm is not None and fm.atom == "exp" and abs(fm.atom_params[0]) > EXP_RATE_MAX
 
 
 def _with_tail(st, tail):
@@ -844,8 +863,12 @@ def _screen(cands, u, y, n_fit, skip, ctx, lv, rows_out):
 
 
 #: The nonlinear candidates' order search stops after this many orders in a row that do
-#: not improve the best hold-out score by more than `MODEL_TOLERANCE`.
+#: not improve the best hold-out score by more than `MODEL_TOLERANCE`. Wiener-Hammerstein
+#: goes one order further (`WH_ORDER_PATIENCE`, BLA orders): its BLA is G1 G2 seen through
+#: the map, and a steep map hides the poles of one block (an order that splits them
+#: wrongly does not pay; the next one, split right, does).
 ORDER_PATIENCE = 1
+WH_ORDER_PATIENCE = 2
 
 
 def _screen_orders(cands, u, y, n_fit, skip, ctx, lv, rows_out, n_bla, n_fd, source=None):
@@ -864,9 +887,10 @@ def _screen_orders(cands, u, y, n_fit, skip, ctx, lv, rows_out, n_bla, n_fd, sou
     else:
         orders, source_of = source
     always = {n_bla, n_bla + 1} | ({n_fd, n_fd + 1} if n_fd else set())
+    patience = ORDER_PATIENCE if source is None else WH_ORDER_PATIENCE
     best, idle = np.inf, 0
     for n in orders:
-        if n not in always and idle >= ORDER_PATIENCE:
+        if n not in always and idle >= patience:
             break
         group = source_of(n)
         if not group:
@@ -1233,13 +1257,21 @@ def _identify_nonlinear(structure, u, y, dt, ctx):
                                                      rest_lead)])
     if ctx["refine"]:
         res = refine_oe(st, th, u, y, skip=skip, max_nfev=ctx["max_nfev"])
-        th = res.theta
-        stages.append(Stage("refinement", res.rms,
-                            "joint output-error refinement of all parameters (Levenberg-"
-                            "Marquardt, exact sensitivity Jacobian) on the whole record",
+        note = ("joint output-error refinement of all parameters (Levenberg-Marquardt, exact "
+                "sensitivity Jacobian) on the whole record")
+        fault = (RUNAWAY_REASON if _runaway_atom(st, res.theta) else
+                 "unstable" if not st.stable(res.theta) else None)
+        if fault is None:
+            th = res.theta
+        else:
+            # the candidate as chosen (refined on the fit part) is kept
+            note += f"; not kept ({fault}): the chosen candidate's fit-part parameters are used"
+            warnings.warn(f"identify ({structure}): the final refinement was not kept ({fault})",
+                          IdentificationWarning, stacklevel=3)
+        stages.append(Stage("refinement", res.rms if fault is None else row["fit_rms"], note,
                             {"nfev": res.nfev, "holdout_rms": row["holdout_rms"],
                              "linear_holdout_rms": bla_row["holdout_rms"],
-                             "candidates": table}))
+                             "candidates": table, "kept": fault is None}))
     else:
         stages[-1].details["candidates"] = table
     progress("final fit")
