@@ -1011,7 +1011,7 @@ def _retail(rows, u, y, n_fit, skip, ctx):
             continue
         ok = [t for t, r in scored.items() if r[0]["holdout_rms"] <= (1 + MODEL_TOLERANCE) * best]
         tested = [t for t in ok if t in ext]
-        if fm.tail in ok and fm.tail not in ext or not tested:
+        if (fm.tail in ok and fm.tail not in ext) or not tested:
             tail = fm.tail if fm.tail in ok else min(ok, key=lambda t: scored[t][0]["holdout_rms"])
         else:
             tail = min(tested, key=lambda t: (ext[t], scored[t][0]["holdout_rms"]))
