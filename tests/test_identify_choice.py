@@ -182,19 +182,30 @@ def test_a_failing_candidate_is_refused_not_raised():
     assert row["holdout_rms"] == np.inf and "coef" in row["refused"]
 
 
-def test_a_candidate_unstable_beyond_the_data_range_is_refused():
+@pytest.mark.parametrize("c3", [-0.1, 0.1])
+def test_a_candidate_unstable_beyond_the_data_range_is_refused(c3):
     # A alone unstable (root 1.05) and a constant-tailed map: the loop is open beyond
-    # the map's range, so the candidate is refused with the reason whatever it scores
+    # the map's range. With c3 = -0.1 the tangent tail closes it (the loop linearised at
+    # the map's end slopes is stable): the candidate is kept with that tail. With c3 = 0.1
+    # no tail does, and the candidate is refused with the reason whatever it scores.
+    from retrocost.methods.identification.measured.poly_map import TAILS
+
     rng = np.random.default_rng(2)
     u = _input(rng, 300)
     y = sps.lfilter(B, A, u)
-    fm = PolynomialMap([0.0, -0.1], [2, 3], y.min(), y.max(), tail="constant")
+    fm = PolynomialMap([0.0, c3], [2, 3], y.min(), y.max(), tail="constant")
     st = FeedbackOE(1, 1, 1, 1, fm)
-    th = np.r_[-1.05, 0.1, 1.0, 0.0, -0.1, 0.0]
+    th = np.r_[-1.05, 0.1, 1.0, 0.0, c3, 0.0]
     assert not st.stable(th)
-    row, _, _ = idm._score(({"order": 1}, st, th), u, y, 240, 5,
-                           {"refine": False, "select_nfev": 0})
-    assert row["holdout_rms"] == np.inf and "unstable" in row["refused"]
+    stable = [t for t in TAILS if st.with_tail(t).stable(th)]
+    assert stable == (["linear"] if c3 < 0 else [])
+    row, st2, _ = idm._score(({"order": 1, "tail": "constant"}, st, th), u, y, 240, 5,
+                             {"refine": False, "select_nfev": 0})
+    if stable:
+        assert np.isfinite(row["holdout_rms"]) and "refused" not in row
+        assert row["tail"] == "linear" == st2.fmap.tail and row["tail_from"] == "stability"
+    else:
+        assert row["holdout_rms"] == np.inf and "unstable" in row["refused"]
 
 
 def test_wiener_hammerstein_splits_the_blas_of_every_delay():
@@ -214,3 +225,137 @@ def test_wiener_hammerstein_splits_the_blas_of_every_delay():
         seen = {int(np.flatnonzero(np.abs(b) > 1e-12)[0]) for v in blas.values()
                 for b, _ in v}
         assert seen == expect, (delays, seen)
+
+
+def _exp_hammerstein(rng, holdout_gain, spec="exp", tail="linear"):
+    """A diode-like Hammerstein record (a cubic one with ``spec=3``) whose hold-out is
+    `holdout_gain` times louder, and the exact model of it with `tail` on the fit part's
+    input range."""
+    from retrocost.methods.identification.measured.initial_state import LeadIn
+    from retrocost.methods.identification.measured.map_fit import map_template
+
+    n, n_fit, vt = 3000, 2000, 0.5
+    u = _input(rng, n)
+    u /= np.std(u)
+    u[n_fit:] *= holdout_gain
+    f = (lambda x: vt * (np.exp(x / vt) - 1.0)) if spec == "exp" else (lambda x: x + 0.3 * x ** 3)
+    y = sps.lfilter(B, A, f(u))
+    lo, hi = float(u[:n_fit].min()), float(u[:n_fit].max())
+    fm = map_template(spec, 1, u[:n_fit], lo, hi, tail=tail, atom_x=(1.0 / vt,))
+    X = np.column_stack([fm.basis(u[:n_fit]), np.ones(n_fit)])
+    coef = np.linalg.lstsq(X, f(u[:n_fit]), rcond=None)[0]
+    st = HammersteinOE(2, 2, 1, fm)
+    gain = sum(B) / sum(A)
+    th = np.concatenate([st.block.theta_of(B, A), coef[:-1], fm.atom_params, [gain * coef[-1]]])
+    wrapped = LeadIn(st, 0, 1, 1.0, levels=np.zeros(1))
+    label = {"order": 2, "nk": 1, "degree": spec, "tail": tail, "start": "least-squares"}
+    ctx = {"refine": True}
+    return u, y, n_fit, idm._score((label, wrapped, th), u, y, n_fit, 0, ctx, 0), ctx
+
+
+def test_the_tail_is_chosen_on_the_holdout_after_refinement():
+    # the map stage chose a linear tail; the hold-out leaves the fit part's range, where the
+    # exponential's own continuation is exact and the tangent is not
+    u, y, n_fit, row, ctx = _exp_hammerstein(np.random.default_rng(4), 1.3)
+    assert u[n_fit:].max() > u[:n_fit].max()
+    assert row[0]["holdout_rms"] > 1e-3 * np.std(y)
+    (new, st, _), = idm._retail([row], u, y, n_fit, 0, ctx)
+    assert new["tail"] == "poly" and new["tail_from"] == "hold-out"
+    assert st.inner.fmap.tail == "poly"
+    assert new["holdout_rms"] < 1e-9 * np.std(y)
+
+
+def test_the_refined_map_decides_the_tail_when_the_holdout_cannot_tell():
+    # a hold-out inside the fit part's range scores every tail the same; the exponential's
+    # central part then predicts its ends with its own continuation, not with the tangent
+    u, y, n_fit, row, ctx = _exp_hammerstein(np.random.default_rng(4), 0.5)
+    assert u[n_fit:].max() < u[:n_fit].max() and u[n_fit:].min() > u[:n_fit].min()
+    (new, st, _), = idm._retail([row], u, y, n_fit, 0, ctx)
+    assert new["holdout_rms"] == row[0]["holdout_rms"]
+    assert new["tail"] == "poly" and new["tail_from"].startswith("amplitude")
+    # a tail the hold-out refuses is not taken back by the refined map's test
+    u, y, n_fit, row, ctx = _exp_hammerstein(np.random.default_rng(4), 1.3)
+    wrong = idm._score((dict(row[0], tail="constant"),
+                        row[1].rewrap(row[1].inner.with_tail("constant")), row[2]),
+                       u, y, n_fit, 0, ctx, 0)
+    (new, _, _), = idm._retail([wrong], u, y, n_fit, 0, ctx)
+    assert new["tail"] == "poly" and new["tail_from"] == "hold-out"
+
+
+def test_a_polynomial_tail_the_refined_map_cannot_test_is_kept():
+    # a cubic reproduces itself by its own continuation: with the hold-out inside the range
+    # nothing tells its polynomial tail from the others, and the row keeps it; a linear tail
+    # on the same map is told from the end value (the cubic keeps rising) and kept too
+    for tail in ("poly", "linear"):
+        u, y, n_fit, row, ctx = _exp_hammerstein(np.random.default_rng(4), 0.5, 3, tail)
+        assert row[0]["holdout_rms"] < 1e-9 * np.std(y)
+        (new, _, _), = idm._retail([row], u, y, n_fit, 0, ctx)
+        assert new is row[0]
+    u, y, n_fit, row, ctx = _exp_hammerstein(np.random.default_rng(4), 0.5, 3, "constant")
+    (new, _, _), = idm._retail([row], u, y, n_fit, 0, ctx)
+    assert new["tail"] == "linear" and new["tail_from"].startswith("amplitude")
+
+
+def test_the_wiener_hammerstein_order_search_goes_one_order_further(monkeypatch):
+    # hold-out scores by order: the BLA's order (1) and the next (2) score the same, the
+    # third pays. The other structures stop after one order that does not pay; the
+    # Wiener-Hammerstein splits (candidates built per BLA order by `source`) go one further
+    # (a steep map hides one block's poles)
+    scores = {1: 10.0, 2: 10.0, 3: 1.0, 4: 1.0, 5: 1.0, 6: 0.5}
+
+    def fake_screen(group, u, y, n_fit, skip, ctx, lv, rows_out):
+        rows_out.extend(({"order": c[0]["order"], "holdout_rms": scores[c[0]["order"]]},
+                         None, None) for c in group)
+
+    monkeypatch.setattr(idm, "_screen", fake_screen)
+    cands = [({"order": n}, None, None, None) for n in scores]
+    rows = []
+    idm._screen_orders(cands, None, None, 0, 0, {}, None, rows, 1, None)
+    assert [r[0]["order"] for r in rows] == [1, 2]
+    rows = []
+    source = (sorted(scores), lambda n: [({"order": n}, None, None, None)])
+    idm._screen_orders([], None, None, 0, 0, {}, None, rows, 1, None, source=source)
+    assert [r[0]["order"] for r in rows] == [1, 2, 3, 4, 5]
+
+
+def test_an_exponential_whose_rate_ran_away_is_refused():
+    # the refinement can run an exponential atom's rate to a spike at the end of its range
+    # (a tanks twin: 5e49); in range it fits, its tangent tail is astronomic
+    u, y, n_fit, row, ctx = _exp_hammerstein(np.random.default_rng(4), 1.0)
+    assert np.isfinite(row[0]["holdout_rms"])
+    _, st, th = row
+    inner = st.inner
+    sl = inner.slices["coef"]
+    th2 = th.copy()
+    th2[sl.stop - 1] = 1.5 * idm.EXP_RATE_MAX          # the atom's (scaled) rate
+    assert inner.static_map(th2[:inner.ntheta]).atom_params[0] > idm.EXP_RATE_MAX
+    new, _, _ = idm._score((dict(row[0]), st, th2), u, y, n_fit, 0, ctx, 0)
+    assert new["holdout_rms"] == np.inf and "ran away" in new["refused"]
+
+
+def test_a_final_refinement_that_breaks_the_model_is_not_kept(monkeypatch):
+    # the last refinement (whole record) returns an unstable A: the chosen candidate's
+    # parameters are kept, with a warning and a stage that says so
+    from retrocost.methods.identification.measured.refine import RefineResult
+
+    rng = np.random.default_rng(0)
+    u = _input(rng, 1500)
+    y = sps.lfilter(B, A, u + 0.3 * u ** 3)
+    real = idm.refine_oe
+
+    def broken_last(st, th, uu, yy, **kw):
+        res = real(st, th, uu, yy, **kw)
+        if len(yy) == len(y) and getattr(st, "inner", st).name == "hammerstein":
+            bad = res.theta.copy()
+            bad[0] = -2.5                                # A = 1 - 2.5 q^-1 + ...
+            res = RefineResult(bad, res.rms, res.rms0, res.nfev, res.njev, res.message)
+        return res
+
+    monkeypatch.setattr(idm, "refine_oe", broken_last)
+    with pytest.warns(idm.IdentificationWarning, match="final refinement was not kept"):
+        m = rc.identify(u, y, "hammerstein", degree=3, progress=False, select_nfev=10,
+                        max_nfev=10)
+    st = [s for s in m.stages if s.name == "refinement"][0]
+    assert st.details["kept"] is False and "unstable" in st.description
+    assert all(np.all(np.abs(tf.poles()) < 1.0) for tf in m.linear_blocks)
+    assert np.all(np.isfinite(m.simulate(u)))

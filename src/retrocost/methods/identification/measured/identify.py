@@ -38,8 +38,9 @@ from .block_structures import (BLOCK_STRUCTURES, FeedbackOE, HammersteinOE, Line
                                LinearOE, WienerHammersteinOE, WienerOE)
 from .identified_model import IdentifiedModel, Stage
 from .initial_state import LEAD_IN_MAX, DataStart, LeadIn, lead_in_length
-from .map_fit import atom_grid, atom_scaled, fit_map, map_name, map_template
-from .poly_map import PolynomialMap, poly_basis
+from .map_fit import (atom_grid, atom_scaled, fit_map, map_name, map_template,
+                      tail_extrapolation)
+from .poly_map import TAILS, PolynomialMap, poly_basis
 from .reconstruction import RECON_SAMPLES, impulse_length, reconstruct_hidden
 from .refine import lstsq, refine_oe, rms
 from .structure_names import resolve_structure
@@ -736,9 +737,11 @@ def _score(cand, u, y, n_fit, skip, ctx, nfev=None, n_refine=None):
             res = refine_oe(st, th, u[:n_refine], y[:n_refine], skip=skip, max_nfev=nfev)
             th = res.theta
             row["nfev"] = row.get("nfev", 0) + res.nfev
+        if _runaway_atom(st, th):
+            raise ValueError(RUNAWAY_REASON)
         if not st.stable(th):
-            raise ValueError("unstable: " + UNSTABLE_REASON.get(getattr(st, "inner", st).name,
-                                                                 UNSTABLE_REASON[None]))
+            st = _stable_tail(st, th, u, y, n_fit)
+            row.update(tail=getattr(st, "inner", st).fmap.tail, tail_from="stability")
         with np.errstate(over="ignore", invalid="ignore"):
             yh = st.simulate(th, u)
         row["holdout_rms"] = rms(yh[n_fit:] - y[n_fit:])
@@ -750,6 +753,51 @@ def _score(cand, u, y, n_fit, skip, ctx, nfev=None, n_refine=None):
         row["holdout_rms"] = np.inf
         row.setdefault("refused", "the simulation diverged on the hold-out")
     return row, st, th
+
+
+#: Largest rate of an exponential atom, in units of its map range's half width. Beyond it
+#: the atom is a spike at the end of the range (at 50 it is exp(-5) a tenth of the range
+#: before its end, exp(-50) at the centre): a corner the refinement ran to, not a map, and
+#: its tangent tail is astronomic (a tanks twin: rate 5e49, a test run at 1e104).
+EXP_RATE_MAX = 50.0
+RUNAWAY_REASON = (f"the exponential map's rate ran away (above {EXP_RATE_MAX:g} per half "
+                  "range): a spike at the end of its range, not a map")
+
+
+def _runaway_atom(st, th):
+    """True when the map of a candidate (parameters th) is an exponential beyond
+    `EXP_RATE_MAX`."""
+    inner = getattr(st, "inner", st)
+    fm = inner.static_map(np.asarray(th, dtype=float)[:inner.ntheta])
+    return fm is not None and fm.atom == "exp" and abs(fm.atom_params[0]) > EXP_RATE_MAX
+
+
+def _with_tail(st, tail):
+    """A candidate's structure (wrapped or not) with its map continued by `tail`."""
+    inner = getattr(st, "inner", st)
+    new = inner.with_tail(tail)
+    return st.rewrap(new) if inner is not st else new
+
+
+def _stable_tail(st, th, u, y, n_fit):
+    """The candidate with the other tail of its map that keeps it stable and scores best on
+    the hold-out (a feedback loop linearised at the tangent of a steep map's end is
+    unstable; a constant or the map's own continuation may not be). Raises ValueError
+    (the candidate is refused) when no tail does, or the blocks themselves are unstable."""
+    inner = getattr(st, "inner", st)
+    alts = [_with_tail(st, t) for t in TAILS if t != inner.fmap.tail] \
+        if inner.name == "feedback" else []
+    best, err = None, np.inf
+    for alt in alts:
+        if not alt.stable(th):
+            continue
+        with np.errstate(over="ignore", invalid="ignore"):
+            e = rms(alt.simulate(th, u)[n_fit:] - y[n_fit:])
+        if e < err or best is None:
+            best, err = alt, e
+    if best is None:
+        raise ValueError("unstable: " + UNSTABLE_REASON.get(inner.name, UNSTABLE_REASON[None]))
+    return best
 
 
 #: Why a candidate whose blocks are unstable is refused (`_score`).
@@ -815,8 +863,12 @@ def _screen(cands, u, y, n_fit, skip, ctx, lv, rows_out):
 
 
 #: The nonlinear candidates' order search stops after this many orders in a row that do
-#: not improve the best hold-out score by more than `MODEL_TOLERANCE`.
+#: not improve the best hold-out score by more than `MODEL_TOLERANCE`. Wiener-Hammerstein
+#: goes one order further (`WH_ORDER_PATIENCE`, BLA orders): its BLA is G1 G2 seen through
+#: the map, and a steep map hides the poles of one block (an order that splits them
+#: wrongly does not pay; the next one, split right, does).
 ORDER_PATIENCE = 1
+WH_ORDER_PATIENCE = 2
 
 
 def _screen_orders(cands, u, y, n_fit, skip, ctx, lv, rows_out, n_bla, n_fd, source=None):
@@ -835,9 +887,10 @@ def _screen_orders(cands, u, y, n_fit, skip, ctx, lv, rows_out, n_bla, n_fd, sou
     else:
         orders, source_of = source
     always = {n_bla, n_bla + 1} | ({n_fd, n_fd + 1} if n_fd else set())
+    patience = ORDER_PATIENCE if source is None else WH_ORDER_PATIENCE
     best, idle = np.inf, 0
     for n in orders:
-        if n not in always and idle >= ORDER_PATIENCE:
+        if n not in always and idle >= patience:
             break
         group = source_of(n)
         if not group:
@@ -903,6 +956,73 @@ def _screen_nfev(ctx, n_s):
     return int(min(max(n, SCREEN_NFEV), ctx["select_nfev"]))
 
 
+def _key(row):
+    """What a candidate is, its start aside: (order, delay, map, split, input map)."""
+    return tuple(str(row.get(k)) for k in ("order", "nk", "degree", "split", "input_map"))
+
+
+def _ranked(rows):
+    """Indices of the best row of each (order, delay, map, split, input map), best first
+    (refused rows left out): candidates that differ only by their start."""
+    best = {}
+    for i, r in enumerate(rows):
+        if r[1] is None or not np.isfinite(r[0]["holdout_rms"]):
+            continue
+        key = _key(r[0])
+        if key not in best or r[0]["holdout_rms"] < rows[best[key]][0]["holdout_rms"]:
+            best[key] = i
+    return sorted(best.values(), key=lambda i: rows[i][0]["holdout_rms"])
+
+
+#: The candidates of the best (order, delay, map, split, input map) (`_ranked`; every
+#: start of each) whose map is tried with the other tails.
+TAIL_KEPT = 4
+
+
+def _retail(rows, u, y, n_fit, skip, ctx):
+    """The best refined candidates with the tail of their map chosen again.
+
+    The map stage chose each tail on reconstructed pairs (`map_fit.fit_map`'s amplitude
+    hold-out); the refined model is better evidence. The tail acts only beyond the fit
+    part's range, so the parameters stay as they are and each tail costs one simulation.
+    The tails scoring within `MODEL_TOLERANCE` of the best on the hold-out (all of them,
+    when the hold-out stays inside the range) are told apart by the amplitude hold-out of
+    the refined map itself (`map_fit.tail_extrapolation`): how well its central part,
+    continued by the tail, predicts its ends. That test does not tell the polynomial tail
+    of a polynomial (or of a spline with no knot near its ends) from the others: a row
+    with that tail keeps it. A changed row says ``tail_from``.
+    """
+    out = list(rows)
+    keys = {_key(rows[i][0]) for i in _ranked(rows)[:TAIL_KEPT]}
+    for i, (row, st, th) in enumerate(rows):
+        if st is None or not np.isfinite(row["holdout_rms"]) or _key(row) not in keys:
+            continue
+        inner = getattr(st, "inner", st)
+        fm = inner.static_map(st.split(th)[0])
+        ext = tail_extrapolation(fm, nuisance=2 if inner.name == "feedback" else 1)
+        lab = {k: v for k, v in row.items() if k not in ("holdout_rms", "fit_rms", "refused")}
+        scored = {fm.tail: rows[i]}
+        for tail in TAILS:
+            if tail not in scored:
+                scored[tail] = _score((dict(lab, tail=tail), _with_tail(st, tail), th),
+                                      u, y, n_fit, skip, ctx, 0)
+        best = min(r[0]["holdout_rms"] for r in scored.values())
+        if not np.isfinite(best):
+            continue
+        ok = [t for t, r in scored.items() if r[0]["holdout_rms"] <= (1 + MODEL_TOLERANCE) * best]
+        tested = [t for t in ok if t in ext]
+        if (fm.tail in ok and fm.tail not in ext) or not tested:
+            tail = fm.tail if fm.tail in ok else min(ok, key=lambda t: scored[t][0]["holdout_rms"])
+        else:
+            tail = min(tested, key=lambda t: (ext[t], scored[t][0]["holdout_rms"]))
+        if tail != fm.tail:
+            new_row = scored[tail][0]
+            new_row["tail_from"] = ("amplitude hold-out of the refined map"
+                                    if fm.tail in ok else "hold-out")
+            out[i] = scored[tail]
+    return out
+
+
 def _finish(rows, u, y, n_fit, skip, ctx):
     """Refine the best screened candidates further, the knots of their maps freed.
 
@@ -917,14 +1037,7 @@ def _finish(rows, u, y, n_fit, skip, ctx):
         return rows
     n_s = _screen_length(n_fit, skip)
     rest = ctx["select_nfev"] - _screen_nfev(ctx, n_s)
-    best = {}
-    for i, r in enumerate(rows):
-        if r[1] is None or not np.isfinite(r[0]["holdout_rms"]):
-            continue
-        key = tuple(str(r[0].get(k)) for k in ("order", "nk", "degree", "split", "input_map"))
-        if key not in best or r[0]["holdout_rms"] < rows[best[key]][0]["holdout_rms"]:
-            best[key] = i
-    ranked = sorted(best.values(), key=lambda i: rows[i][0]["holdout_rms"])
+    ranked = _ranked(rows)
     keep = ranked[:REFINE_KEPT]
     for kind in ("spline", "pwl"):
         i = next((i for i in ranked if kind in (rows[i][0].get("degree"),
@@ -1089,7 +1202,7 @@ def _identify_nonlinear(structure, u, y, dt, ctx):
                 ctx, lv_bla, rows)
     starts_table = [{k: r[0].get(k) for k in ("order", "nk", "degree", "tail", "start",
                                                "split", "start_fit_rms")} for r in rows]
-    rows = _finish(rows, u, y, n_fit, skip, ctx)
+    rows = _retail(_finish(rows, u, y, n_fit, skip, ctx), u, y, n_fit, skip, ctx)
     # stage (c): the start at the BLA's order and delay (all starts for Wiener-Hammerstein)
     c_rows = [r for r in rows if r[0]["order"] == choice.order and r[0]["nk"] == choice.nk]
     best_c = min(c_rows or rows, key=lambda r: r[0]["start_rms"])
@@ -1144,13 +1257,21 @@ def _identify_nonlinear(structure, u, y, dt, ctx):
                                                      rest_lead)])
     if ctx["refine"]:
         res = refine_oe(st, th, u, y, skip=skip, max_nfev=ctx["max_nfev"])
-        th = res.theta
-        stages.append(Stage("refinement", res.rms,
-                            "joint output-error refinement of all parameters (Levenberg-"
-                            "Marquardt, exact sensitivity Jacobian) on the whole record",
+        note = ("joint output-error refinement of all parameters (Levenberg-Marquardt, exact "
+                "sensitivity Jacobian) on the whole record")
+        fault = (RUNAWAY_REASON if _runaway_atom(st, res.theta) else
+                 "unstable" if not st.stable(res.theta) else None)
+        if fault is None:
+            th = res.theta
+        else:
+            # the candidate as chosen (refined on the fit part) is kept
+            note += f"; not kept ({fault}): the chosen candidate's fit-part parameters are used"
+            warnings.warn(f"identify ({structure}): the final refinement was not kept ({fault})",
+                          IdentificationWarning, stacklevel=3)
+        stages.append(Stage("refinement", res.rms if fault is None else row["fit_rms"], note,
                             {"nfev": res.nfev, "holdout_rms": row["holdout_rms"],
                              "linear_holdout_rms": bla_row["holdout_rms"],
-                             "candidates": table}))
+                             "candidates": table, "kept": fault is None}))
     else:
         stages[-1].details["candidates"] = table
     progress("final fit")

@@ -29,7 +29,7 @@ from .refine import lstsq, rms
 
 __all__ = ["fit_map", "MapFit", "INNER", "CV_FOLDS", "RIDGE", "SPLINE_KNOTS", "PWL_KNOTS",
            "map_basis", "map_template", "map_name", "atom_grid", "atom_scaled",
-           "atom_physical"]
+           "atom_physical", "tail_extrapolation"]
 
 #: Central fraction of the argument's range used to fit the map in the extrapolation test.
 INNER = 0.8
@@ -123,6 +123,53 @@ def map_name(spec) -> str:
     return {"spline": f"cubic spline ({SPLINE_KNOTS} knots)",
             "pwl": f"piecewise linear ({PWL_KNOTS} knots)",
             "exp": "exponential", "tanh": "saturation (tanh)"}.get(spec, str(spec))
+
+
+def tail_extrapolation(fm, *, nuisance: int = 1, inner: float = INNER, points: int = 201,
+                       ridge: float = RIDGE, tails=TAILS) -> dict:
+    """The amplitude hold-out of a fitted map on its own values, per tail.
+
+    The map's basis (its powers, knots and atom parameters as they are) is refitted to the
+    map on the central `inner` fraction of its range, continued by each tail, and scored
+    against the map on the rest of the range: RMS over `points` evenly spaced arguments.
+    `fit_map` runs the same test on reconstructed pairs; a map refined through the whole
+    model is better evidence of the shape its tail continues. The nuisance powers
+    0..nuisance-1 (a constant; for a feedback map also the linear term, which belongs to
+    the linear part) continue as themselves.
+
+    The map's ends were fitted to the data there, so the test tells a tangent from an end
+    value. It tells the polynomial tail from them only where the map has a shape its
+    central part does not fix: an atom (a parametric shape, which that tail continues as
+    itself) or a knot beyond the central part. A polynomial, or a spline whose knots are
+    all inside it, is reproduced exactly by its own continuation whatever the truth
+    beyond: there the polynomial tail is not tested (not in the result).
+
+    Returns
+    -------
+    dict tail -> float
+        Extrapolation RMS error of each tested tail, in the map's output units (inf when
+        the fit fails).
+    """
+    ih = inner * fm.half
+    if fm.atom is None and not np.any(np.abs(fm.knots - fm.centre) > ih):
+        tails = [t for t in tails if t != "poly"]
+    x = np.linspace(fm.lo, fm.hi, int(points))
+    f = fm.evaluate(x)
+    inside = np.abs(x - fm.centre) <= ih
+    ap = atom_scaled(fm.atom, atom_physical(fm), fm.centre, ih)
+    N = poly_basis(x, range(nuisance), fm.centre, ih, "poly")
+    out = {}
+    for tail in tails:
+        B = poly_basis(x, fm.degrees, fm.centre, ih, tail, knots=fm.knots,
+                       knot_power=fm.knot_power, atom=fm.atom, atom_params=ap)
+        D = np.hstack([B, N])
+        try:
+            c = _lstsq(D[inside], f[inside], ridge)
+            err = rms(np.einsum("ki,i->k", D[~inside], c) - f[~inside])
+        except (np.linalg.LinAlgError, ValueError):
+            err = np.inf
+        out[tail] = float(err) if np.isfinite(err) else np.inf
+    return out
 
 
 def _lstsq(B, v, ridge):
