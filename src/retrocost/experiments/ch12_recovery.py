@@ -91,7 +91,7 @@ def _run(ctx: Context, structure: str) -> Outcome:
                "p90_noise_ratio_40db": float(np.percentile(ratio40, 90)),
                "systems": float(runs), "estimation_samples": float(n),
                "fit_seconds_mean": float(np.mean([r[-1] for r in rows]))}
-    fig, axes = new_figure(1, 2, height_per_row=3.2, sharex=False)
+    fig, axes = new_figure(1, 2, height_per_row=3.8, sharex=False)
     axes = np.ravel(axes)
     k = np.arange(runs)
     axes[0].semilogy(k, np.maximum(rel0, 1e-16), "o", label="noise-free")
@@ -106,7 +106,8 @@ def _run(ctx: Context, structure: str) -> Outcome:
     axes[1].set_ylabel("test RMS error / noise RMS")
     for ax in axes:
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small")
+        # below the axes: inside, it covers points (the exact fits sit at the floor)
+        ax.legend(fontsize="small", loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2)
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))      # systems are numbered
     axes[0].set_title(f"{structure}: recovery of random systems")
     table = Table(["seed", "system", "record", "identified", "relative test RMS",
