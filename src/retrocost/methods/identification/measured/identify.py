@@ -1003,9 +1003,9 @@ def _retail(rows, u, y, n_fit, skip, ctx):
         lab = {k: v for k, v in row.items() if k not in ("holdout_rms", "fit_rms", "refused")}
         scored = {fm.tail: rows[i]}
         for tail in TAILS:
-            if tail not in scored:
-                scored[tail] = _score((dict(lab, tail=tail), _with_tail(st, tail), th),
-                                      u, y, n_fit, skip, ctx, 0)
+            alt = _with_tail(st, tail)
+            if tail not in scored and alt.stable(th):     # (a feedback loop open at a tail)
+                scored[tail] = _score((dict(lab, tail=tail), alt, th), u, y, n_fit, skip, ctx, 0)
         best = min(r[0]["holdout_rms"] for r in scored.values())
         if not np.isfinite(best):
             continue
