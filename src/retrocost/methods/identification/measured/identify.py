@@ -764,11 +764,17 @@ RUNAWAY_REASON = (f"the exponential map's rate ran away (above {EXP_RATE_MAX:g} 
                   "range): a spike at the end of its range, not a map")
 
 
+def _map_of(st, th):
+    """The static map (a `PolynomialMap` with its parameters, or None) of a candidate's
+    structure, wrapped or not, at parameters th (the structure's own come first)."""
+    inner = getattr(st, "inner", st)
+    return inner.static_map(np.asarray(th, dtype=float)[:inner.ntheta])
+
+
 def _runaway_atom(st, th):
     """True when the map of a candidate (parameters th) is an exponential beyond
     `EXP_RATE_MAX`."""
-    inner = getattr(st, "inner", st)
-    fm = inner.static_map(np.asarray(th, dtype=float)[:inner.ntheta])
+    fm = _map_of(st, th)
     return fm is not None and fm.atom == "exp" and abs(fm.atom_params[0]) > EXP_RATE_MAX
 
 
@@ -873,7 +879,8 @@ WH_ORDER_PATIENCE = 2
 
 def _screen_orders(cands, u, y, n_fit, skip, ctx, lv, rows_out, n_bla, n_fd, source=None):
     """`_screen` the candidates order by order, upwards: the BLA's and the frequency-domain
-    order and the next of each always, higher orders while they pay (`ORDER_PATIENCE`).
+    order and the next of each always, higher orders while they pay (`ORDER_PATIENCE`;
+    `WH_ORDER_PATIENCE` for the Wiener-Hammerstein candidates from `source`).
 
     Wiener-Hammerstein candidates go by the order of the BLA they split, and come from
     `source` = (orders, candidates of an order): built only for the orders screened.
@@ -997,14 +1004,14 @@ def _retail(rows, u, y, n_fit, skip, ctx):
     for i, (row, st, th) in enumerate(rows):
         if st is None or not np.isfinite(row["holdout_rms"]) or _key(row) not in keys:
             continue
-        inner = getattr(st, "inner", st)
-        fm = inner.static_map(st.split(th)[0])
-        ext = tail_extrapolation(fm, nuisance=2 if inner.name == "feedback" else 1)
+        fm = _map_of(st, th)
+        ext = tail_extrapolation(fm, nuisance=2 if getattr(st, "inner", st).name == "feedback"
+                                 else 1)
         lab = {k: v for k, v in row.items() if k not in ("holdout_rms", "fit_rms", "refused")}
         scored = {fm.tail: rows[i]}
-        for tail in TAILS:
+        for tail in (t for t in TAILS if t not in scored):
             alt = _with_tail(st, tail)
-            if tail not in scored and alt.stable(th):     # (a feedback loop open at a tail)
+            if alt.stable(th):                              # (a feedback loop open at a tail)
                 scored[tail] = _score((dict(lab, tail=tail), alt, th), u, y, n_fit, skip, ctx, 0)
         best = min(r[0]["holdout_rms"] for r in scored.values())
         if not np.isfinite(best):
